@@ -103,6 +103,7 @@ class ObjectModel:
     visual: VisualSpec = field(default_factory=VisualSpec)
     synonyms: tuple[str, ...] = ()
     friction: tuple[float, float, float] = (1.0, 0.01, 0.0001)
+    condim: int = 4  # 6 adds rolling friction (spheres would otherwise roll away)
     extent: tuple[float, float, float] = (0.0, 0.0, 0.0)  # axis-aligned size in object frame (m)
     source: str = ""
 
@@ -150,7 +151,7 @@ def add_object_to_body(spec, body, obj: ObjectModel, prefix: str) -> None:
             quat=list(geom.quat),
             friction=list(obj.friction),
             group=COLLISION_GROUP,
-            condim=4,
+            condim=obj.condim,
             priority=1,
         )
         if geom.type == "mesh":

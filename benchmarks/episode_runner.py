@@ -1,0 +1,178 @@
+"""One benchmark episode: reset with its seed, ask the policy, step once, build the record.
+
+An ``EpisodeRunner`` lives in one process (the main one, a pool worker or a Ray actor) and
+keeps one env per (env id, object set, split) and one instance per policy spec, so each is
+built once per worker. Every episode is a pure function of its ``EpisodeTask``: the env is
+reset with the episode seed, and a policy that wants randomness gets the same seed through
+its optional ``seed_episode(seed)`` hook, so where an episode runs does not change it.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+import traceback
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from lgrasp_env.exceptions import InvalidActionError
+
+POLICY_ERROR = "policy_error"
+INVALID_GRASP = "invalid_grasp"
+ENV_ERROR = "env_error"  # the env itself raised: a bug to report, recorded instead of a crash
+
+
+@dataclass(frozen=True, order=True)
+class EpisodeTask:
+    """Everything that determines an episode."""
+
+    env_id: str
+    object_set: str
+    object_split: str
+    policy: str
+    seed: int
+
+    @property
+    def key(self) -> tuple[str, str, str, str, int]:
+        return (self.env_id, self.object_set, self.object_split, self.policy, self.seed)
+
+
+def to_jsonable(value: Any) -> Any:
+    """Numpy arrays/scalars, tuples and dataclass-free containers → plain JSON values."""
+    if isinstance(value, dict):
+        return {str(k): to_jsonable(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [to_jsonable(v) for v in value]
+    if isinstance(value, np.ndarray):
+        return to_jsonable(value.tolist())
+    if isinstance(value, np.bool_):
+        return bool(value)
+    if isinstance(value, np.integer):
+        return int(value)
+    if isinstance(value, np.floating | float):
+        f = float(value)
+        return f if math.isfinite(f) else repr(f)  # JSON has no NaN/inf; keep them readable
+    if value is None or isinstance(value, bool | int | str):
+        return value
+    return repr(value)
+
+
+class EpisodeRunner:
+    """Runs ``EpisodeTask``s in this process, caching envs and policies."""
+
+    def __init__(
+        self, env_kwargs: dict[str, Any] | None = None, policy_specs: dict[str, str] | None = None
+    ):
+        self.env_kwargs = dict(env_kwargs or {})
+        # label → spec to load (e.g. a file path made absolute, for workers in another cwd)
+        self.policy_specs = dict(policy_specs or {})
+        self._envs: dict[tuple[str, str, str], Any] = {}
+        self._policies: dict[str, Any] = {}
+
+    def env(self, task: EpisodeTask) -> Any:
+        key = (task.env_id, task.object_set, task.object_split)
+        if key not in self._envs:
+            import gymnasium as gym
+
+            import lgrasp_env  # noqa: F401  (registers the env ids)
+
+            self._envs[key] = gym.make(
+                task.env_id,
+                object_set=task.object_set,
+                object_split=task.object_split,
+                **self.env_kwargs,
+            )
+        return self._envs[key]
+
+    def policy(self, spec: str) -> Any:
+        if spec not in self._policies:
+            from benchmarks.policy_loading import load_policy
+
+            self._policies[spec] = load_policy(self.policy_specs.get(spec, spec))
+        return self._policies[spec]
+
+    def run(self, task: EpisodeTask) -> dict[str, Any]:
+        """Run one episode and return its record; failures become records, never raises."""
+        record: dict[str, Any] = {
+            "env_id": task.env_id,
+            "object_set": task.object_set,
+            "object_split": task.object_split,
+            "policy": task.policy,
+            "seed": task.seed,
+            "success": False,
+            "failure_reason": None,
+            "error": None,
+        }
+        timings: dict[str, float] = {}
+        start = time.perf_counter()
+        try:
+            env = self.env(task)
+            obs, info = env.reset(seed=task.seed)
+        except Exception:  # noqa: BLE001  (an env bug must not end a 400-episode run)
+            self._envs.pop((task.env_id, task.object_set, task.object_split), None)
+            return self._failed(record, ENV_ERROR, traceback.format_exc(), timings, start)
+        timings["reset_s"] = time.perf_counter() - start
+        record.update(
+            objects=to_jsonable(info.get("objects")),
+            target=to_jsonable(info.get("target")),
+            instruction=str(obs.get("instruction", info.get("instruction", ""))),
+            instruction_meta=to_jsonable(info.get("instruction_meta")),
+        )
+
+        try:
+            policy = self.policy(task.policy)
+            seed_hook = getattr(policy, "seed_episode", None)
+            if callable(seed_hook):
+                seed_hook(task.seed)
+            policy.reset(env)
+            t0 = time.perf_counter()
+            action = policy.act(obs)
+            timings["policy_s"] = time.perf_counter() - t0
+        except Exception:  # noqa: BLE001  (a policy bug is that policy's result)
+            return self._failed(record, POLICY_ERROR, traceback.format_exc(), timings, start)
+        record["action"] = to_jsonable(np.asarray(action, dtype=np.float64).reshape(-1))
+
+        try:
+            _, _, _, _, step_info = env.step(action)
+        except InvalidActionError as error:
+            return self._failed(
+                record, INVALID_GRASP, f"{type(error).__name__}: {error}", timings, start
+            )
+        except Exception:  # noqa: BLE001
+            self._envs.pop((task.env_id, task.object_set, task.object_split), None)
+            return self._failed(record, ENV_ERROR, traceback.format_exc(), timings, start)
+
+        record.update(
+            success=bool(step_info.get("success", False)),
+            failure_reason=step_info.get("failure_reason"),
+            target=to_jsonable(step_info.get("target", record["target"])),
+            lifted_object=to_jsonable(step_info.get("lifted_object")),
+            executed_pose=to_jsonable(step_info.get("executed_pose")),
+            warnings=to_jsonable(step_info.get("warnings", [])),
+        )
+        env_timings = step_info.get("timings") or {}
+        # The env's own keys (seconds, plus any counters it adds), prefixed to keep them apart.
+        timings.update({f"env_{k}": float(v) for k, v in env_timings.items()})
+        timings["episode_s"] = time.perf_counter() - start
+        record["timings"] = timings
+        return record
+
+    @staticmethod
+    def _failed(
+        record: dict[str, Any], reason: str, error: str, timings: dict[str, float], start: float
+    ) -> dict[str, Any]:
+        timings["episode_s"] = time.perf_counter() - start
+        record.update(success=False, failure_reason=reason, error=error, timings=timings)
+        return record
+
+    def close(self) -> None:
+        for env in self._envs.values():
+            env.close()
+        self._envs.clear()
+        for policy in self._policies.values():
+            closer = getattr(policy, "close", None)
+            if callable(closer):
+                closer()
+        self._policies.clear()

@@ -1,0 +1,196 @@
+"""Render a grasp dataset in the Grasp-Anything layout: ``python -m benchmarks.make_dataset``.
+
+Scene ``i`` is fully determined by ``(seed, i)``: a per-scene generator picks its split
+(train / test_seen on seen objects, test_unseen on unseen objects), single or cluttered env
+and env seed, so any scene can be re-rendered from its manifest line. Scenes are added in
+index order until ``--samples`` (image, object) samples exist. Workers render in any order,
+but the main process appends manifest lines strictly in index order, each after the scene's
+files are on disk; so the manifest is always a complete prefix. A rerun of the same command
+keeps that prefix, deletes the files of scenes that never reached the manifest, and goes on.
+Shard ``i // shard_size`` is recorded per scene, so a cluster can split the work by blocks.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import Any, Literal
+
+import numpy as np
+
+from benchmarks.scene_workers import SceneExecutor, SceneTask
+from lgrasp_env.datasets import (
+    append_manifest,
+    read_manifest,
+    remove_orphans,
+    write_split,
+)
+from lgrasp_env.exceptions import LGraspError, UnknownNameError
+
+CONFIG_FILE = "dataset_config.json"
+ENV_SINGLE, ENV_CLUTTERED = "LangGrasp-Single-v0", "LangGrasp-Cluttered-v0"
+BACKENDS = ("process", "ray")
+SEED_STRIDE = 10_000_000  # env seed = seed * stride + scene index: distinct for every scene
+
+
+@dataclass(frozen=True)
+class MakeDatasetArgs:
+    """Render scenes into the Grasp-Anything layout (resumable: rerun the same command)."""
+
+    out: Path
+    """Output folder; created if missing."""
+    samples: int = 10_000
+    """Target number of (image, object) samples; whole scenes are added until it is reached."""
+    size: int = 416
+    """Rendered image side in pixels (416 matches Grasp-Anything, 224 our models)."""
+    workers: int = 1
+    """Parallel workers (processes, or Ray actors), one env per worker."""
+    backend: Literal["process", "ray"] = "process"
+    """Local spawn-process pool, or Ray (``ray.init(num_cpus=workers)`` or ``--ray-address``)."""
+    ray_address: str | None = None
+    """Address of a running Ray cluster; local Ray when unset."""
+    object_set: str = "primitives"
+    """Object set the envs draw from: ``primitives`` or ``scanned``."""
+    single_fraction: float = 0.3
+    """Fraction of scenes with a single object; the rest are cluttered."""
+    test_seen_fraction: float = 0.1
+    """Fraction of scenes held out (distinct seeds) on seen objects: the ``test_seen`` split."""
+    test_unseen_fraction: float = 0.1
+    """Fraction of scenes on unseen objects: the ``test_unseen`` split."""
+    seed: int = 0
+    """Master seed; scene ``i`` uses env seed ``seed * 10_000_000 + i``."""
+    shard_size: int = 100
+    """Scenes per shard (a fixed block of scene indices, recorded in the manifest)."""
+    depth: bool = True
+    """Also write ``depth/<id>.npy`` (float32 metres)."""
+    jpeg_quality: int = 95
+    """JPEG quality of ``image/<id>.jpg``."""
+    max_scenes: int | None = None
+    """Stop after this many new scenes (a partial run; rerun to continue)."""
+
+    def generation_config(self) -> dict[str, Any]:
+        """The fields that decide the content; a resume must not change them."""
+        skip = {"out", "samples", "workers", "backend", "ray_address", "max_scenes"}
+        return {k: v for k, v in asdict(self).items() if k not in skip}
+
+
+def plan_scene(args: MakeDatasetArgs, index: int) -> SceneTask:
+    """Scene ``index``'s split, env and seed, from its own generator (order-independent)."""
+    u_split, u_single = np.random.default_rng([args.seed, index]).random(2)
+    if u_split < args.test_unseen_fraction:
+        split, object_split = "test_unseen", "unseen"
+    elif u_split < args.test_unseen_fraction + args.test_seen_fraction:
+        split, object_split = "test_seen", "seen"
+    else:
+        split, object_split = "train", "seen"
+    env_id = ENV_SINGLE if u_single < args.single_fraction else ENV_CLUTTERED
+    return SceneTask(
+        index,
+        f"{index:08d}",
+        split,
+        env_id,
+        object_split,
+        args.seed * SEED_STRIDE + index,
+        index // args.shard_size,
+    )
+
+
+def _check_config(args: MakeDatasetArgs) -> None:
+    path = args.out / CONFIG_FILE
+    wanted = args.generation_config()
+    if path.exists():
+        stored = json.loads(path.read_text())
+        diff = {k: (stored.get(k), v) for k, v in wanted.items() if stored.get(k) != v}
+        if diff:
+            changes = ", ".join(f"{k}: {old!r} -> {new!r}" for k, (old, new) in diff.items())
+            raise LGraspError(
+                f"{args.out} was generated with other settings ({changes}); "
+                "use the same settings to resume, or a new --out"
+            )
+    else:
+        path.write_text(json.dumps(wanted, indent=2, sort_keys=True) + "\n")
+
+
+def write_splits(out: Path, records: list[dict[str, Any]]) -> dict[str, int]:
+    """Stem lists per split from the manifest (Grasp-Anything's seen = train + test_seen)."""
+    by_split: dict[str, list[str]] = {"train": [], "test_seen": [], "test_unseen": []}
+    for record in records:
+        by_split[record["split"]].extend(record["samples"])
+    for name, stems in by_split.items():
+        write_split(out, name, stems)
+    write_split(out, "seen", by_split["train"] + by_split["test_seen"])
+    write_split(out, "unseen", by_split["test_unseen"])
+    return {name: len(stems) for name, stems in by_split.items()}
+
+
+def make_dataset(args: MakeDatasetArgs) -> dict[str, Any]:
+    """Generate (or resume) the dataset; returns a summary with the measured throughput."""
+    from tqdm import tqdm
+
+    if args.backend not in BACKENDS:
+        raise UnknownNameError("backend", args.backend, BACKENDS)
+    if args.workers < 1 or args.samples < 1 or args.shard_size < 1:
+        raise ValueError(
+            f"workers, samples, shard_size must be >= 1: {args.workers}, "
+            f"{args.samples}, {args.shard_size}"
+        )
+    args.out.mkdir(parents=True, exist_ok=True)
+    _check_config(args)
+    records = read_manifest(args.out, repair=True)
+    if [r["index"] for r in records] != list(range(len(records))):
+        raise LGraspError(f"{args.out}/manifest.jsonl is not a prefix of scene indices")
+    removed = remove_orphans(args.out, [r["id"] for r in records])
+    total = sum(len(r["samples"]) for r in records)
+    start_total, start_time, new_scenes = total, time.perf_counter(), 0
+    if total < args.samples and args.max_scenes != 0:
+        bar = tqdm(total=args.samples, initial=total, unit="sample", desc="make_dataset")
+        executor = SceneExecutor(args)
+        buffer: dict[int, dict[str, Any]] = {}
+        next_index = committed = len(records)
+        stop = False
+        try:
+            while True:
+                while not stop and next_index - committed < 3 * args.workers:
+                    executor.submit(plan_scene(args, next_index))
+                    next_index += 1
+                if stop:
+                    break
+                record = executor.next_done()
+                buffer[record["index"]] = record
+                while committed in buffer and not stop:
+                    record = buffer.pop(committed)
+                    append_manifest(args.out, record)
+                    records.append(record)
+                    committed, new_scenes = committed + 1, new_scenes + 1
+                    total += len(record["samples"])
+                    bar.update(len(record["samples"]))
+                    bar.set_postfix(scenes=committed)
+                    stop = total >= args.samples or new_scenes == args.max_scenes
+        finally:
+            executor.drain()
+            bar.close()
+        removed += remove_orphans(args.out, [r["id"] for r in records])
+    elapsed = time.perf_counter() - start_time
+    return {
+        "out": str(args.out),
+        "scenes": len(records),
+        "samples": total,
+        "new_scenes": new_scenes,
+        "new_samples": total - start_total,
+        "seconds": round(elapsed, 2),
+        "samples_per_s": round((total - start_total) / elapsed, 3) if elapsed > 0 else 0.0,
+        "removed_orphans": len(removed),
+        "splits": write_splits(args.out, records),
+    }
+
+
+def main() -> None:
+    import tyro
+
+    print(json.dumps(make_dataset(tyro.cli(MakeDatasetArgs))))
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,230 @@
+"""Serve a policy from its own process (or virtual environment) over ZeroMQ.
+
+Models with dependencies that clash with the benchmark's (another torch, another numpy)
+run behind a ``PolicyServer`` in their own interpreter; the runner talks to them through
+``RemotePolicy``, which implements the policy protocol. Start a server with::
+
+    python -m benchmarks.policy_server --policy graspmamba --address tcp://127.0.0.1:5555
+
+and benchmark it with ``python -m benchmarks.run --policies tcp://127.0.0.1:5555``.
+
+Wire format (pyzmq, REQ client → ROUTER server): a JSON header frame, then one raw frame
+per numpy array; arrays appear in the header as ``{"__ndarray__": i, "dtype", "shape"}``.
+Requests are ``hello``, ``reset {seed}``, ``act {obs}`` and ``close``. Each connected client
+gets its own policy instance, so parallel workers sharing a server do not mix episodes.
+
+``reset`` sends only what a learned policy may see: the episode seed (for the policy's own
+randomness), never the env. Privileged policies (the oracle) read the env in ``reset`` and
+therefore are not supported remotely; their ``reset(None)`` fails and is reported as the
+episode's ``policy_error``.
+"""
+
+from __future__ import annotations
+
+import json
+import traceback
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from lgrasp_env.exceptions import LGraspError
+
+DEFAULT_TIMEOUT_S = 300.0
+
+
+class RemotePolicyError(LGraspError):
+    """The served policy raised; the message carries the server-side traceback."""
+
+
+def encode(payload: dict[str, Any]) -> list[bytes]:
+    """A message as frames: JSON header with array placeholders, then the array buffers."""
+    buffers: list[bytes] = []
+
+    def pack(value: Any) -> Any:
+        if isinstance(value, np.ndarray):
+            array = np.ascontiguousarray(value)
+            buffers.append(array.tobytes())
+            return {"__ndarray__": len(buffers) - 1, "dtype": array.dtype.str, "shape": array.shape}
+        if isinstance(value, dict):
+            return {str(k): pack(v) for k, v in value.items()}
+        if isinstance(value, list | tuple):
+            return [pack(v) for v in value]
+        if isinstance(value, np.generic):
+            return value.item()
+        return value
+
+    header = json.dumps(pack(payload)).encode()
+    return [header, *buffers]
+
+
+def decode(frames: list[bytes]) -> dict[str, Any]:
+    """Inverse of ``encode``: arrays come back with their dtype and shape, copied."""
+    buffers = frames[1:]
+
+    def unpack(value: Any) -> Any:
+        if isinstance(value, dict):
+            if "__ndarray__" in value:
+                raw = buffers[value["__ndarray__"]]
+                return (
+                    np.frombuffer(raw, dtype=np.dtype(value["dtype"]))
+                    .reshape(value["shape"])
+                    .copy()
+                )
+            return {k: unpack(v) for k, v in value.items()}
+        if isinstance(value, list):
+            return [unpack(v) for v in value]
+        return value
+
+    return unpack(json.loads(frames[0]))
+
+
+class PolicyServer:
+    """Answers policy requests on ``address``; one policy instance per connected client."""
+
+    def __init__(self, policy_spec: str, address: str = "tcp://127.0.0.1:0"):
+        import zmq
+
+        self.policy_spec = policy_spec
+        self._context = zmq.Context()
+        self._socket = self._context.socket(zmq.ROUTER)
+        self._socket.setsockopt(zmq.LINGER, 0)
+        host, _, port = address.rpartition(":")
+        if port in ("0", "*"):
+            bound = self._socket.bind_to_random_port(host)
+            self.address = f"{host}:{bound}"
+        else:
+            self._socket.bind(address)
+            self.address = address
+        self._policies: dict[bytes, Any] = {}
+
+    def _policy(self, client: bytes) -> Any:
+        if client not in self._policies:
+            from benchmarks.policy_loading import load_policy
+
+            self._policies[client] = load_policy(self.policy_spec)
+        return self._policies[client]
+
+    def handle(self, client: bytes, request: dict[str, Any]) -> dict[str, Any]:
+        command = request.get("command")
+        if command == "hello":
+            policy = self._policy(client)
+            return {"ok": True, "name": str(getattr(policy, "name", self.policy_spec))}
+        if command == "reset":
+            policy = self._policy(client)
+            seed_hook = getattr(policy, "seed_episode", None)
+            if callable(seed_hook) and request.get("seed") is not None:
+                seed_hook(int(request["seed"]))
+            policy.reset(None)  # no env crosses the wire: see the module docstring
+            return {"ok": True}
+        if command == "act":
+            action = self._policy(client).act(request["obs"])
+            return {"ok": True, "action": np.asarray(action)}
+        if command == "close":
+            self._policies.pop(client, None)
+            return {"ok": True}
+        raise ValueError(f"unknown command {command!r}; valid: act, close, hello, reset")
+
+    def serve_forever(self, max_requests: int | None = None) -> None:
+        """Serve until interrupted (or ``max_requests`` requests, for tests)."""
+        served = 0
+        while max_requests is None or served < max_requests:
+            client, _, *frames = self._socket.recv_multipart()
+            try:
+                reply = self.handle(client, decode(frames))
+            except Exception:  # noqa: BLE001  (the client records it as policy_error)
+                reply = {"ok": False, "error": traceback.format_exc()}
+            self._socket.send_multipart([client, b"", *encode(reply)])
+            served += 1
+
+    def close(self) -> None:
+        self._socket.close()
+        self._context.term()
+
+
+class RemotePolicy:
+    """The policy protocol, forwarded to a ``PolicyServer`` at ``address``."""
+
+    def __init__(self, address: str, timeout_s: float = DEFAULT_TIMEOUT_S):
+        import zmq
+
+        self.address = address
+        self.timeout_ms = int(timeout_s * 1000)
+        self._context = zmq.Context.instance()
+        self._socket: Any = None
+        self._connect()
+        self.name = str(self._call({"command": "hello"})["name"])
+        self._next_seed: int | None = None
+
+    def _connect(self) -> None:
+        import zmq
+
+        if self._socket is not None:
+            self._socket.close()
+        self._socket = self._context.socket(zmq.REQ)
+        self._socket.setsockopt(zmq.LINGER, 0)
+        self._socket.setsockopt(zmq.RCVTIMEO, self.timeout_ms)
+        self._socket.connect(self.address)
+
+    def _call(self, request: dict[str, Any]) -> dict[str, Any]:
+        import zmq
+
+        self._socket.send_multipart(encode(request))
+        try:
+            reply = decode(self._socket.recv_multipart())
+        except zmq.Again as error:
+            self._connect()  # a REQ socket that missed its reply cannot send again
+            raise TimeoutError(
+                f"policy server {self.address} did not answer {request['command']!r} within "
+                f"{self.timeout_ms / 1000:.0f} s"
+            ) from error
+        if not reply.get("ok"):
+            raise RemotePolicyError(f"policy server {self.address} raised:\n{reply.get('error')}")
+        return reply
+
+    def seed_episode(self, seed: int) -> None:
+        self._next_seed = seed
+
+    def reset(self, env: Any) -> None:
+        del env  # never sent: a remote policy sees only observations
+        self._call({"command": "reset", "seed": self._next_seed})
+
+    def act(self, obs: dict[str, Any]) -> np.ndarray:
+        return np.asarray(self._call({"command": "act", "obs": dict(obs)})["action"])
+
+    def close(self) -> None:
+        if self._socket is not None:
+            try:
+                self._call({"command": "close"})
+            except (TimeoutError, RemotePolicyError):
+                pass
+            self._socket.close()
+            self._socket = None
+
+
+@dataclass(frozen=True)
+class ServeArgs:
+    """Serve one policy over ZeroMQ for ``python -m benchmarks.run --policies ADDRESS``."""
+
+    policy: str
+    """Policy spec: a registered name, path/to/file.py:Class or package.module:Class."""
+    address: str = "tcp://127.0.0.1:5555"
+    """Address to bind; port 0 picks a free port (printed on start)."""
+
+
+def main() -> None:
+    import tyro
+
+    args = tyro.cli(ServeArgs)
+    server = PolicyServer(args.policy, args.address)
+    print(f"serving {args.policy} on {server.address}", flush=True)
+    try:
+        server.serve_forever()
+    except KeyboardInterrupt:
+        pass
+    finally:
+        server.close()
+
+
+if __name__ == "__main__":
+    main()

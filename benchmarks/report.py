@@ -1,0 +1,234 @@
+"""Turn episode records into the report: Markdown table, CSV, and a bar chart with intervals.
+
+The Markdown table has the shape of the GraspMamba paper's robotic table (rows = policies,
+columns = Single and Cluttered) with a Wilson 95 % interval in every cell, followed by the
+failure reasons per cell, mean policy inference time, and an exact McNemar test of each
+policy against the best one on the same (paired) episodes.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+from collections import Counter
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from benchmarks.statistics import Interval, mcnemar_exact, wilson_half_width_bound, wilson_interval
+
+# Below this many episodes per cell the intervals are too wide to rank policies
+# (SimplerEnv recommends >= 75 trials); the report says so.
+UNDERPOWERED_EPISODES = 75
+
+
+def env_column(env_id: str) -> str:
+    """``LangGrasp-Cluttered-v0`` → ``Cluttered``."""
+    name = env_id.rpartition(":")[2].removeprefix("LangGrasp-")
+    return name.rsplit("-v", 1)[0] if "-v" in name else name
+
+
+@dataclass(frozen=True)
+class Cell:
+    """One (policy, env) cell of the table."""
+
+    policy: str
+    env_id: str
+    interval: Interval
+    reasons: dict[str, int]
+    outcomes: dict[int, bool]  # seed → success, for pairing
+    mean_policy_s: float
+
+
+def build_cells(
+    records: Sequence[dict[str, Any]], policies: Sequence[str], envs: Sequence[str]
+) -> dict[tuple[str, str], Cell]:
+    cells: dict[tuple[str, str], Cell] = {}
+    for policy in policies:
+        for env_id in envs:
+            rows = [r for r in records if r["policy"] == policy and r["env_id"] == env_id]
+            successes = sum(bool(r["success"]) for r in rows)
+            reasons = Counter(r["failure_reason"] for r in rows if not r["success"])
+            times = [r["timings"]["policy_s"] for r in rows if "policy_s" in r.get("timings", {})]
+            cells[policy, env_id] = Cell(
+                policy,
+                env_id,
+                wilson_interval(successes, len(rows)),
+                {
+                    str(k): v
+                    for k, v in sorted(reasons.items(), key=lambda kv: (-kv[1], str(kv[0])))
+                },
+                {int(r["seed"]): bool(r["success"]) for r in rows},
+                sum(times) / len(times) if times else math.nan,
+            )
+    return cells
+
+
+def best_policy(cells: dict[tuple[str, str], Cell], policies: Sequence[str], env_id: str) -> str:
+    """Highest success rate in the env's column; ties go to the earlier policy."""
+
+    def rate(p: str) -> float:
+        r = cells[p, env_id].interval.rate
+        return -1.0 if math.isnan(r) else r
+
+    return max(policies, key=lambda p: (rate(p), -policies.index(p)))
+
+
+def _fmt_cell(interval: Interval, bold: bool) -> str:
+    if interval.trials == 0:
+        return "—"
+    rate = f"**{interval.rate:.2f}**" if bold else f"{interval.rate:.2f}"
+    return f"{rate} [{interval.low:.2f}, {interval.high:.2f}] (n={interval.trials})"
+
+
+def summary_markdown(
+    records: Sequence[dict[str, Any]],
+    policies: Sequence[str],
+    envs: Sequence[str],
+    title: str,
+    notes: Sequence[str] = (),
+) -> str:
+    """The whole ``summary.md`` text."""
+    cells = build_cells(records, policies, envs)
+    best = {env_id: best_policy(cells, policies, env_id) for env_id in envs}
+    cols = [env_column(e) for e in envs]
+    lines = [f"# {title}", ""]
+    lines += [f"> {note}" for note in notes]
+    if notes:
+        lines.append("")
+    lines += ["## Success rate (Wilson 95 % interval)", ""]
+    lines.append("| Policy | " + " | ".join(cols) + " | Policy time (ms) |")
+    lines.append("|---" * (len(cols) + 2) + "|")
+    for policy in policies:
+        row = [_fmt_cell(cells[policy, e].interval, best[e] == policy) for e in envs]
+        times = [cells[policy, e].mean_policy_s for e in envs]
+        finite = [t for t in times if not math.isnan(t)]
+        ms = f"{1000 * sum(finite) / len(finite):.2f}" if finite else "—"
+        lines.append(f"| {policy} | " + " | ".join(row) + f" | {ms} |")
+    lines.append("")
+
+    n_min = min((cells[p, e].interval.trials for p in policies for e in envs), default=0)
+    if 0 < n_min < UNDERPOWERED_EPISODES:
+        lines += [
+            f"**Warning: underpowered.** Some cells have only {n_min} episodes: a 95 % interval "
+            f"can be ±{100 * wilson_half_width_bound(n_min):.0f} pp wide. Use "
+            f">= {UNDERPOWERED_EPISODES} episodes per cell to rank policies.",
+            "",
+        ]
+
+    lines += ["## Failure reasons", ""]
+    lines.append("| Policy | Env | Failures | Reasons |")
+    lines.append("|---|---|---|---|")
+    for policy in policies:
+        for env_id in envs:
+            cell = cells[policy, env_id]
+            failures = cell.interval.trials - cell.interval.successes
+            reasons = ", ".join(f"{k} {v}" for k, v in cell.reasons.items()) or "—"
+            lines.append(f"| {policy} | {env_column(env_id)} | {failures} | {reasons} |")
+    lines.append("")
+
+    lines += [
+        "## Paired comparison with the best policy (exact McNemar)",
+        "",
+        "`best only` / `other only`: episodes (same seeds) solved by one policy and not the "
+        "other; p is the exact two-sided binomial test on those discordant pairs.",
+        "",
+        "| Env | Best | Policy | best only | other only | p |",
+        "|---|---|---|---|---|---|",
+    ]
+    for env_id in envs:
+        top = best[env_id]
+        for policy in policies:
+            if policy == top:
+                continue
+            a, b = cells[top, env_id].outcomes, cells[policy, env_id].outcomes
+            seeds = sorted(set(a) & set(b))
+            test = mcnemar_exact([a[s] for s in seeds], [b[s] for s in seeds])
+            lines.append(
+                f"| {env_column(env_id)} | {top} | {policy} | {test.only_a} | {test.only_b} "
+                f"| {_fmt_p(test.p_value)} |"
+            )
+    lines.append("")
+    return "\n".join(lines)
+
+
+def _fmt_p(p: float) -> str:
+    return f"{p:.2g}" if p < 0.001 else f"{p:.3f}"
+
+
+CSV_FIELDS = (
+    "env_id", "object_set", "object_split", "policy", "seed", "success", "failure_reason",
+    "target", "lifted_object", "instruction", "action", "policy_s", "episode_s", "error",
+)  # fmt: skip
+
+
+def write_csv(path: Path, records: Sequence[dict[str, Any]]) -> None:
+    """One row per episode; nested fields as JSON, the error as its last line."""
+    with path.open("w", newline="", encoding="utf-8") as f:
+        writer = csv.DictWriter(f, fieldnames=CSV_FIELDS)
+        writer.writeheader()
+        for r in records:
+            timings = r.get("timings") or {}
+            error = r.get("error")
+            writer.writerow(
+                {
+                    **{k: r.get(k) for k in CSV_FIELDS[:8]},
+                    "instruction": r.get("instruction"),
+                    "action": json.dumps(r.get("action")),
+                    "policy_s": timings.get("policy_s"),
+                    "episode_s": timings.get("episode_s"),
+                    "error": error.strip().splitlines()[-1] if error else None,
+                }
+            )
+
+
+def plot_success(
+    path: Path, records: Sequence[dict[str, Any]], policies: Sequence[str], envs: Sequence[str]
+) -> None:
+    """Grouped bars (one group per env, one bar per policy) with Wilson error bars, as PNG."""
+    from PIL import Image, ImageDraw
+
+    cells = build_cells(records, policies, envs)
+    palette = [(31, 119, 180), (255, 127, 14), (44, 160, 44), (214, 39, 40), (148, 103, 189),
+               (140, 86, 75), (227, 119, 194), (127, 127, 127)]  # fmt: skip
+    rows = (len(policies) + 2) // 3
+    width = max(720, 160 + 90 * len(envs) * max(1, len(policies)))
+    height, left, bottom, top = 400 + 14 * rows, 60, 40 + 14 * rows, 30
+    image = Image.new("RGB", (width, height), "white")
+    draw = ImageDraw.Draw(image)
+    plot_h = height - bottom - top
+
+    def y_of(v: float) -> float:
+        return top + (1 - v) * plot_h
+
+    for tick in range(0, 11, 2):
+        y = y_of(tick / 10)
+        draw.line([(left, y), (width - 20, y)], fill=(225, 225, 225))
+        draw.text((left - 30, y - 6), f"{tick / 10:.1f}", fill="black")
+    bar_w = 60
+    x = left + 20
+    for env_id in envs:
+        group_start = x
+        for i, policy in enumerate(policies):
+            iv = cells[policy, env_id].interval
+            if iv.trials:
+                colour = palette[i % len(palette)]
+                draw.rectangle([x, y_of(iv.rate), x + bar_w, y_of(0)], fill=colour)
+                cx = x + bar_w / 2
+                draw.line([(cx, y_of(iv.low)), (cx, y_of(iv.high))], fill="black", width=2)
+                for v in (iv.low, iv.high):
+                    draw.line([(cx - 8, y_of(v)), (cx + 8, y_of(v))], fill="black", width=2)
+                draw.text((x + 4, y_of(iv.rate) - 14), f"{iv.rate:.2f}", fill="black")
+            x += bar_w + 10
+        draw.text((group_start, y_of(0) + 8), env_column(env_id), fill="black")
+        x += 40
+    draw.line([(left, y_of(0)), (width - 20, y_of(0))], fill="black")
+    draw.line([(left, top), (left, y_of(0))], fill="black")
+    draw.text((left, 8), "success rate, Wilson 95 % interval", fill="black")
+    for i, policy in enumerate(policies):  # legend under the axis
+        lx, ly = left + 220 * (i % 3), y_of(0) + 26 + 14 * (i // 3)
+        draw.rectangle([lx, ly + 2, lx + 10, ly + 12], fill=palette[i % len(palette)])
+        draw.text((lx + 14, ly), policy[:32], fill="black")
+    image.save(path)

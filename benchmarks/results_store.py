@@ -1,0 +1,138 @@
+"""Crash-safe per-episode results: one JSON line per episode in ``DIR/episodes.jsonl``.
+
+Every record is flushed and fsync'ed as soon as its episode ends, so a run killed at any
+point (even ``kill -9``) loses at most the line being written. Reopening the store reads the
+finished episodes back, drops a truncated last line, and lets the runner skip what is done.
+``finalize()`` rewrites the file in canonical key order, so an interrupted and resumed run
+leaves the same file as an uninterrupted one (timings aside).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from collections.abc import Iterable, Iterator
+from pathlib import Path
+from typing import Any
+
+from lgrasp_env.exceptions import LGraspError
+
+EPISODES_FILE = "episodes.jsonl"
+KEY_FIELDS = ("env_id", "object_set", "object_split", "policy", "seed")
+EpisodeKey = tuple[str, str, str, str, int]
+
+
+class CorruptResultsError(LGraspError):
+    """``episodes.jsonl`` has an unreadable line that is not the (possibly torn) last one."""
+
+
+def record_key(record: dict[str, Any]) -> EpisodeKey:
+    """The identity of an episode: env, object set and split, policy label, seed."""
+    return (
+        str(record["env_id"]),
+        str(record.get("object_set", "")),
+        str(record.get("object_split", "")),
+        str(record["policy"]),
+        int(record["seed"]),
+    )
+
+
+class ResultsStore:
+    """Append-only episode records keyed by ``record_key``; first record of a key wins."""
+
+    def __init__(self, out_dir: str | os.PathLike[str]):
+        self.out_dir = Path(out_dir)
+        self.out_dir.mkdir(parents=True, exist_ok=True)
+        self.path = self.out_dir / EPISODES_FILE
+        self._records: dict[EpisodeKey, dict[str, Any]] = {}
+        self.dropped_partial_line = False
+        self._load()
+        self._file = self.path.open("a", encoding="utf-8")
+
+    def _load(self) -> None:
+        if not self.path.exists():
+            return
+        data = self.path.read_bytes()
+        good_end = 0
+        lines = data.split(b"\n")
+        for index, raw in enumerate(lines):
+            is_last = index == len(lines) - 1
+            if is_last and raw == b"":
+                break  # the file ends with a newline: nothing after it
+            try:
+                record = json.loads(raw)
+                complete = not is_last  # a last line without its newline may be torn
+            except json.JSONDecodeError:
+                record, complete = None, False
+            if record is None or not complete:
+                if not is_last:
+                    raise CorruptResultsError(
+                        f"{self.path}: line {index + 1} is not valid JSON and is not the last "
+                        f"line, so it is not an interrupted write: {raw[:80]!r}. Remove or fix it."
+                    )
+                self.dropped_partial_line = True
+                break
+            self._records.setdefault(record_key(record), record)
+            good_end += len(raw) + 1
+        if good_end != len(data):
+            # Cut the torn tail so the next append starts on a fresh line.
+            with self.path.open("r+b") as f:
+                f.truncate(good_end)
+                f.flush()
+                os.fsync(f.fileno())
+
+    def __contains__(self, key: EpisodeKey) -> bool:
+        return key in self._records
+
+    def __len__(self) -> int:
+        return len(self._records)
+
+    def records(self) -> list[dict[str, Any]]:
+        """All records in canonical key order."""
+        return [self._records[k] for k in sorted(self._records)]
+
+    def missing(self, keys: Iterable[EpisodeKey]) -> list[EpisodeKey]:
+        """The keys without a record, in the order given."""
+        return [k for k in keys if k not in self._records]
+
+    def append(self, record: dict[str, Any]) -> bool:
+        """Write one record durably; returns False (writing nothing) for a known key."""
+        key = record_key(record)
+        if key in self._records:
+            return False
+        line = json.dumps(record, sort_keys=True, allow_nan=True, separators=(",", ":"))
+        self._file.write(line + "\n")
+        self._file.flush()
+        os.fsync(self._file.fileno())
+        self._records[key] = record
+        return True
+
+    def finalize(self) -> None:
+        """Rewrite the file in canonical order, atomically (write a temp file, then rename)."""
+        self._file.close()
+        tmp = self.path.with_suffix(".jsonl.tmp")
+        with tmp.open("w", encoding="utf-8") as f:
+            for record in self.records():
+                f.write(json.dumps(record, sort_keys=True, separators=(",", ":")) + "\n")
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, self.path)
+        self._file = self.path.open("a", encoding="utf-8")
+
+    def close(self) -> None:
+        self._file.close()
+
+    def __enter__(self) -> ResultsStore:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+
+def read_records(path: str | os.PathLike[str]) -> Iterator[dict[str, Any]]:
+    """Iterate the complete records of an ``episodes.jsonl`` (a torn last line is skipped)."""
+    with Path(path).open(encoding="utf-8") as f:
+        for line in f:
+            if not line.endswith("\n"):
+                return
+            yield json.loads(line)

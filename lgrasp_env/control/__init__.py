@@ -1,0 +1,1 @@
+"""Motion execution: mink differential IK driving the Gen3's position servos."""

@@ -1,0 +1,45 @@
+"""Dataset layouts: read and write the Grasp-Anything layout for rendered scenes."""
+
+from __future__ import annotations
+
+from lgrasp_env.datasets.grasp_anything_layout import (
+    SPLIT_FILES,
+    GraspSample,
+    append_manifest,
+    depth_path,
+    image_path,
+    parse_stem,
+    read_grasp_rows,
+    read_manifest,
+    read_sample,
+    read_scene_description,
+    read_split,
+    rectangles_to_rows,
+    remove_orphans,
+    resolve_split,
+    rows_to_rectangles,
+    sample_stem,
+    write_scene,
+    write_split,
+)
+
+__all__ = [
+    "SPLIT_FILES",
+    "GraspSample",
+    "append_manifest",
+    "depth_path",
+    "image_path",
+    "parse_stem",
+    "read_grasp_rows",
+    "read_manifest",
+    "read_sample",
+    "read_scene_description",
+    "read_split",
+    "rectangles_to_rows",
+    "remove_orphans",
+    "resolve_split",
+    "rows_to_rectangles",
+    "sample_stem",
+    "write_scene",
+    "write_split",
+]

@@ -1,0 +1,420 @@
+"""LangGraspEnv: the shared Gymnasium environment behind both registered ids."""
+
+from __future__ import annotations
+
+import string
+import time
+from typing import Any, Literal
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+
+from lgrasp_env.camera_model import CameraModel
+from lgrasp_env.control.executor_config import ExecutorConfig
+from lgrasp_env.envs import episode_builder as episodes
+from lgrasp_env.envs.grasp_verdict import Verdict, finite_state, judge, pad_contacts
+from lgrasp_env.envs.randomization import NominalAppearance, RandomizationConfig, apply_randomization
+from lgrasp_env.exceptions import InvalidActionError, UnknownNameError
+from lgrasp_env.grasp import Grasp, GraspPose
+from lgrasp_env.grasp_candidates import GraspCandidate, scene_candidates
+from lgrasp_env.grasp_projection import LiftedGrasp, lift_rectangle
+from lgrasp_env.objects.object_set import ObjectSet, load_object_set
+from lgrasp_env.robots import robotiq_2f85_constants as f85
+from lgrasp_env.scene.arena import CAMERA_NAME
+from lgrasp_env.scene.arena_config import ArenaConfig
+from lgrasp_env.scene.scene_builder import CompiledScene, SceneBuilder
+
+INSTRUCTION_CHARSET = string.ascii_letters + string.digits + " ,.?!'-&/()"
+ACTION_MODES = ("rectangle", "pose")
+
+
+class LangGraspEnv(gym.Env):
+    """Language-conditioned top-down grasping; see the registered subclasses' docstrings."""
+
+    metadata = {"render_modes": ["rgb_array", "rgb_array_list"], "render_fps": 25}
+
+    def __init__(
+        self,
+        scene_kind: Literal["single", "cluttered"],
+        object_set: str | ObjectSet = "primitives",
+        object_split: str = "all",
+        object_root: str | None = None,
+        image_size: int | tuple[int, int] = 224,
+        render_mode: str | None = None,
+        action_mode: str = "rectangle",
+        randomize: bool | RandomizationConfig = False,
+        num_objects: tuple[int, int] = (4, 8),
+        max_attempts: int = 1,
+        executor: ExecutorConfig | None = None,
+    ):
+        if render_mode not in (None, *self.metadata["render_modes"]):
+            raise UnknownNameError("render_mode", str(render_mode), self.metadata["render_modes"])
+        if action_mode not in ACTION_MODES:
+            raise UnknownNameError("action_mode", action_mode, ACTION_MODES)
+        self.scene_kind = scene_kind
+        self.render_mode = render_mode
+        self.action_mode = action_mode
+        self.max_attempts = int(max_attempts)
+        self.num_objects = (1, 1) if scene_kind == "single" else tuple(num_objects)
+        height, width = (image_size, image_size) if isinstance(image_size, int) else image_size
+        self.arena = ArenaConfig(image_size=(height, width))
+        if isinstance(randomize, bool):
+            randomize = RandomizationConfig.all_on() if randomize else RandomizationConfig()
+        self.randomization = randomize
+        self.executor_config = executor or ExecutorConfig()
+
+        if isinstance(object_set, ObjectSet):
+            self.object_set = object_set
+        elif object_root is not None:
+            self.object_set = load_object_set(object_set, root=object_root)
+        else:
+            self.object_set = load_object_set(object_set)
+        self.object_split = object_split
+        self.object_pool = self.object_set.select(object_split)
+        if not any(o.graspable for o in self.object_pool):
+            raise UnknownNameError("object split with graspable objects", object_split, ["all"])
+
+        self.builder = SceneBuilder(self.arena, self.object_pool)
+        self.observation_space = spaces.Dict(
+            {
+                "rgb": spaces.Box(0, 255, (height, width, 3), np.uint8),
+                "depth": spaces.Box(0.0, np.inf, (height, width), np.float32),
+                "instruction": spaces.Text(max_length=256, min_length=1, charset=INSTRUCTION_CHARSET),
+                "intrinsics": spaces.Box(-np.inf, np.inf, (3, 3), np.float64),
+                "extrinsics": spaces.Box(-np.inf, np.inf, (4, 4), np.float64),
+            }
+        )
+        if action_mode == "rectangle":
+            high = np.array([width, height, np.pi / 2, width, height], dtype=np.float32)
+            low = np.array([0, 0, -np.pi / 2, 0, 0], dtype=np.float32)
+            self.action_space = spaces.Box(low, high, dtype=np.float32)
+        else:
+            self.action_space = spaces.Box(-np.inf, np.inf, (8,), np.float32)
+        self._scene_renderer: Any = None
+        self.scene: CompiledScene | None = None
+        self.data = None
+        self._done = True
+
+    # -- helpers ---------------------------------------------------------------------------
+    @property
+    def image_size(self) -> tuple[int, int]:
+        return self.arena.image_size
+
+    def _renderer(self):
+        if self._scene_renderer is None:
+            from lgrasp_env.scene.scene_renderer import SceneRenderer
+
+            height, width = self.image_size
+            self._scene_renderer = SceneRenderer(self.builder.model, height, width)
+        return self._scene_renderer
+
+    def _object_records(self) -> list[dict[str, Any]]:
+        return [
+            {
+                "instance": inst.instance,
+                "object_id": inst.model.id,
+                "name": inst.model.name,
+                "category": inst.model.category,
+                "colors": list(inst.model.colors),
+                "graspable": inst.model.graspable,
+                "segmentation_id": inst.body_id,
+                "position": [float(v) for v in self.data.xpos[inst.body_id]],
+            }
+            for inst in self.scene.instances
+        ]
+
+    # -- Gymnasium API ---------------------------------------------------------------------
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
+        import mujoco
+
+        super().reset(seed=seed)
+        rng = self.np_random
+        self._timings = {}
+        start = time.perf_counter()
+        low, high = self.num_objects
+        count = int(rng.integers(low, high + 1))
+        if self.scene_kind == "single":
+            graspable = [o for o in self.object_pool if o.graspable]
+            objects = (graspable[int(rng.integers(len(graspable)))],)
+        else:
+            objects = episodes.choose_objects(self.object_pool, count, rng)
+        model = self.builder.model
+        if self.data is None:
+            self.data = mujoco.MjData(model)
+            self._nominal = NominalAppearance.read(model)
+        self.scene = self.builder.activate(objects, self.data)
+        self.randomization_draw = apply_randomization(model, self._nominal, self.randomization, rng)
+        touching = 0.0 if self.scene_kind == "single" else 0.5
+        self.placements, settle_report = episodes.build_layout(
+            model, self.data, self.scene, self.arena, rng, touching
+        )
+        self._timings["reset_physics_steps"] = settle_report.steps
+        # Render once without an instruction to find targets whose grasps are executable.
+        self.instruction = None
+        self._render_for_candidates()
+        candidates = [k for k, v in self.candidates.items() if any(c.clear for c in v)]
+        candidates = candidates or [k for k, v in self.candidates.items() if v] or list(self.candidates)
+        self.instruction = episodes.choose_target(self.data, self.scene, rng, candidates)
+        self.target_instance = self.instruction.target_instance
+        self.attempts = 0
+        self._done = False
+        self._reset_seconds = time.perf_counter() - start
+        obs = self._last_obs = self._observation_from_cache()
+        return obs, self._reset_info()
+
+    def _render_for_candidates(self) -> None:
+        import mujoco
+
+        start = time.perf_counter()
+        mujoco.mj_forward(self.scene.model, self.data)
+        height, width = self.image_size
+        self.rgb, self.depth = self._renderer().rgbd(self.data, CAMERA_NAME)
+        self.camera = CameraModel.from_mujoco(self.scene.model, self.data, CAMERA_NAME, width, height)
+        self._timings["render"] = self._timings.get("render", 0.0) + time.perf_counter() - start
+        self.candidates: dict[str, list[GraspCandidate]] = scene_candidates(
+            self.scene.model,
+            self.data,
+            self.scene,
+            self.camera,
+            self.depth,
+            self.executor_config.opening_margin,
+        )
+
+    def _observation_from_cache(self) -> dict[str, Any]:
+        return {
+            "rgb": self.rgb.copy(),
+            "depth": self.depth.copy(),
+            "instruction": self.instruction.text,
+            "intrinsics": self.camera.intrinsics.copy(),
+            "extrinsics": self.camera.camera_to_world.copy(),
+        }
+
+    def _reset_info(self) -> dict[str, Any]:
+        target = self.scene.instance(self.target_instance)
+        expression = self.instruction.expression
+        return {
+            "objects": self._object_records(),
+            "target": target.model.id,
+            "target_instance": target.instance,
+            "target_name": target.model.name,
+            "instruction": self.instruction.text,
+            "instruction_meta": {
+                "template": self.instruction.template,
+                "expression_type": expression.type,
+                "expression": expression.text,
+                "noun": expression.noun,
+                "color": expression.color,
+                "relation": expression.relation,
+            },
+            "object_set": self.object_set.name,
+            "object_split": self.object_split,
+            "randomization": self.randomization_draw,
+            "timings": {"reset": self._reset_seconds, "render": self._timings.get("render", 0.0)},
+        }
+
+    def _parse_action(self, action) -> tuple[LiftedGrasp | None, Any]:
+        """Validate the action and lift it to a TCP pose; raises InvalidActionError."""
+        if self.action_mode == "rectangle":
+            grasp = Grasp.from_action(action)
+            height, width = self.image_size
+            grasp.validate(width, height)
+            return lift_rectangle(grasp, self.depth, self.camera), grasp
+        pose = GraspPose.from_action(action)
+        matrix = np.eye(4)
+        from lgrasp_env.scene.object_placement import quat_to_matrix
+
+        matrix[:3, :3] = quat_to_matrix(pose.quaternion)
+        matrix[:3, 3] = pose.position
+        return LiftedGrasp(matrix, min(pose.opening, f85.MAX_OPENING), float("nan")), pose
+
+    def _executor(self):
+        from lgrasp_env.control.grasp_executor import GraspExecutor
+        from lgrasp_env.scene.arena import TABLE_GEOM
+
+        if getattr(self, "_executor_data", None) is not self.data:
+            self._grasp_executor = GraspExecutor(
+                self.scene.model, self.data, self.builder.robot_model, TABLE_GEOM, self.executor_config
+            )
+            self._executor_data = self.data
+        if not hasattr(self, "_via_qpos"):
+            from lgrasp_env.grasp_projection import top_down_pose
+            from lgrasp_env.robots import kinova_gen3_constants as gen3
+
+            seed = np.zeros(self.builder.robot_model.nq)
+            seed[:7] = gen3.OBSERVE_QPOS  # the via pose in the observe pose's IK branch
+            cx, cy = self.arena.workspace_center
+            target = top_down_pose(np.array([cx, cy, 0.3]), np.array([0.0, 1.0, 0.0]))
+            self._via_qpos, _, _ = self._grasp_executor.ik.solve(target, seed, 300)
+        return self._grasp_executor
+
+    def _scene_top(self) -> float:
+        """Height of the highest surface the camera sees (m above the table)."""
+        rows, cols = np.mgrid[0 : self.depth.shape[0] : 4, 0 : self.depth.shape[1] : 4]
+        pixels = np.stack([cols.ravel(), rows.ravel()], axis=1).astype(np.float64)
+        points = self.camera.deproject(pixels, self.depth[rows, cols].ravel())
+        return float(np.max(points[:, 2]))
+
+    def _invalid_reason(self, lifted: LiftedGrasp) -> str | None:
+        x, y, z = lifted.pose[:3, 3]
+        cx, cy = self.arena.workspace_center
+        hx, hy = self.arena.workspace_half_size
+        margin = 0.08
+        if abs(x - cx) > hx + margin or abs(y - cy) > hy + margin:
+            return f"grasp centre ({x:.3f}, {y:.3f}) m is outside the reachable workspace"
+        if z < 0.0:
+            return f"grasp height {z:.3f} m is below the table"
+        return None
+
+    def step(self, action):
+        if self._done:
+            raise RuntimeError("the episode is over: call reset() before step()")
+        lifted, parsed = self._parse_action(action)  # InvalidActionError before anything runs
+        self.attempts += 1
+        start = time.perf_counter()
+        model, data, cfg = self.scene.model, self.data, self.executor_config
+        self._frames: list[np.ndarray] = []
+        execution = None
+        invalid = self._invalid_reason(lifted)
+        if invalid is not None:
+            verdict = Verdict(False, "invalid_grasp", None, 0.0)
+        else:
+            executor = self._executor()
+            executor.on_control_step = self._grab_frame if self.render_mode else None
+            start_heights = {i.instance: float(data.xpos[i.body_id][2]) for i in self.scene.instances}
+            top = self._scene_top()
+            pregrasp = max(
+                cfg.pregrasp_height,
+                top + cfg.pregrasp_clearance + f85.FINGERTIP_BELOW_TCP - float(lifted.pose[2, 3]),
+            )
+            held = {"after_close": False}
+
+            def on_phase_end(phase: str) -> None:
+                if phase == "close":
+                    held["after_close"] = all(pad_contacts(model, data, self.scene)[self.target_instance])
+
+            execution = executor.execute(lifted.pose, lifted.opening, pregrasp, self._via_qpos, on_phase_end)
+            if execution.failure is not None:
+                verdict = Verdict(False, execution.failure, None, 0.0)
+            elif not finite_state(data):
+                verdict = Verdict(False, "physics_error", None, 0.0)
+            else:
+                verdict = judge(model, data, self.scene, self.target_instance, start_heights, held["after_close"])
+        terminated = verdict.success or self.attempts >= self.max_attempts
+        self._done = terminated
+        info = self._step_info(verdict, lifted, parsed, execution, invalid, time.perf_counter() - start)
+        if not terminated:
+            self._retreat()
+        return self._last_obs, float(verdict.success), terminated, False, info
+
+    def _step_info(self, verdict, lifted, parsed, execution, invalid, seconds) -> dict[str, Any]:
+        timings = {"step": seconds, "render": 0.0}
+        warnings: dict[str, int] = {}
+        phases: dict[str, float] = {}
+        detail = invalid or ""
+        if execution is not None:
+            timings.update(ik=execution.ik_seconds, physics=execution.physics_seconds)
+            timings["physics_steps"] = execution.physics_steps
+            warnings, phases = execution.warnings, execution.phase_times
+            detail = execution.detail or detail
+        timings["total"] = seconds + self._reset_seconds
+        target = self.scene.instance(self.target_instance)
+        position = lifted.pose[:3, 3]
+        from lgrasp_env.scene.object_placement import matrix_to_quat
+
+        return {
+            "success": bool(verdict.success),
+            "failure_reason": verdict.failure_reason,
+            "failure_detail": detail,
+            "target": target.model.id,
+            "target_instance": target.instance,
+            "target_name": target.model.name,
+            "lifted_object": verdict.lifted_object,
+            "target_rise": verdict.target_rise,
+            "executed_pose": {
+                "position": [float(v) for v in position],
+                "quaternion": [float(v) for v in matrix_to_quat(lifted.pose[:3, :3])],
+                "opening": float(lifted.opening),
+            },
+            "action": [float(v) for v in parsed.to_action()],
+            "attempt": self.attempts,
+            "phase_times": phases,
+            "timings": timings,
+            "warnings": warnings,
+        }
+
+    def _retreat(self) -> None:
+        """Between attempts: open, drop whatever is held, return to the observe pose."""
+        import mujoco
+
+        from lgrasp_env.robots import kinova_gen3_constants as gen3
+
+        executor = self._executor()
+        executor._joint_move(np.asarray(gen3.OBSERVE_QPOS), f85.CTRL_OPEN, "retreat")
+        executor.ik.set_q(self.data.qpos[: self.builder.robot_model.nq])
+        episodes.settle(self.scene.model, self.data, self.scene)
+        mujoco.mj_forward(self.scene.model, self.data)
+        self._render_for_candidates()
+        self._last_obs = self._observation_from_cache()
+
+    def _grab_frame(self) -> None:
+        steps = getattr(self, "_frame_counter", 0) + 1
+        self._frame_counter = steps
+        if steps % 2 == 0:
+            self._frames.append(self._renderer().third_person(self.data))
+
+    def render(self):
+        if self.render_mode is None or self.scene is None:
+            return None
+        if self.render_mode == "rgb_array_list":
+            frames = getattr(self, "_frames", [])
+            self._frames = []
+            return frames or [self._renderer().third_person(self.data)]
+        return self._renderer().third_person(self.data)
+
+    # -- privileged ground truth (oracle, dataset generation) --------------------------------
+    def grasp_candidates(self, instance: str | None = None) -> list[GraspCandidate]:
+        """Executable ground-truth grasps of an instance (default: the target), best first."""
+        return list(self.candidates.get(instance or self.target_instance, []))
+
+    def describe_scene(self) -> list[dict[str, Any]]:
+        """Per graspable object: a unique instruction and all its gt rectangles (pixels)."""
+        from lgrasp_env.language.instruction_templates import make_instruction
+        from lgrasp_env.language.referring_expression import choose_expression
+
+        infos = episodes.scene_object_infos(self.data, self.scene)
+        rng = np.random.default_rng(int(self.np_random.integers(2**32)))
+        records = []
+        for inst in self.scene.instances:
+            rectangles = [c.rectangle for c in self.candidates.get(inst.instance, [])]
+            if not rectangles:
+                continue
+            if inst.instance == self.target_instance:
+                instruction = self.instruction
+            else:
+                info = next(i for i in infos if i.instance == inst.instance)
+                expression = choose_expression(info, infos, rng)
+                if expression is None:
+                    continue
+                instruction = make_instruction(expression, inst.instance, rng)
+            records.append(
+                {
+                    "instance": inst.instance,
+                    "object_id": inst.model.id,
+                    "name": inst.model.name,
+                    "instruction": instruction.text,
+                    "rectangles": rectangles,
+                }
+            )
+        return records
+
+    def segmentation(self) -> np.ndarray:
+        """Body id per pixel of the current observation (``info["objects"][i]["segmentation_id"]``)."""
+        return self._renderer().segmentation(self.data, CAMERA_NAME)
+
+    def close(self) -> None:
+        if self._scene_renderer is not None:
+            self._scene_renderer.close()
+            self._scene_renderer = None
+        super().close()
+

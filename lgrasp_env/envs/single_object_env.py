@@ -1,0 +1,68 @@
+"""``LangGrasp-Single-v0``."""
+
+from __future__ import annotations
+
+from typing import Any
+
+from lgrasp_env.envs.lang_grasp_env import LangGraspEnv
+
+
+class SingleObjectEnv(LangGraspEnv):
+    """Grasp the one object on the table that the instruction names.
+
+    ## Description
+    A Kinova Gen3 with a Robotiq 2F-85 stands at the near edge of a table. One object from
+    the chosen object set rests in the workspace. An overhead RGB-D camera (224×224 by
+    default, ~42° vertical field of view, 0.68 m above the table) sees the scene with the arm
+    folded out of view. The policy reads the image and the instruction and answers with one
+    grasp; the env executes it with mink differential IK (pregrasp above → descend → close →
+    lift 0.20 m → hold 1 s) and reports the outcome.
+
+    ## Observation Space
+    ``Dict``: ``rgb`` uint8 (H, W, 3); ``depth`` float32 (H, W), metres along the optical
+    axis; ``instruction`` Text; ``intrinsics`` (3, 3) OpenCV K; ``extrinsics`` (4, 4)
+    camera-to-world in OpenCV axes (x right, y down, z forward). Row 0 is the top of the
+    image; the robot is at the bottom edge; image-left is world +y.
+
+    ## Action Space
+    ``action_mode="rectangle"`` (default): ``Box(5)`` ``[x, y, angle, width, height]``, a
+    grasp rectangle in pixels (``lgrasp_env.Grasp``): centre, closing-axis angle in radians
+    (anticlockwise in the image), opening and jaw size. It is lifted to a top-down grasp with
+    the depth image: the TCP goes 2.5 cm below the highest surface between the jaws (never
+    lower than 2.2 cm above the table) and the opening, clamped to 85 mm, gets a 2 cm margin.
+    ``action_mode="pose"``: ``Box(8)`` ``[x, y, z, qw, qx, qy, qz, opening]``, a world-frame TCP
+    pose (approach along TCP +z, closing along TCP y). NaN/inf values, a non-positive
+    opening or a centre outside the image raise ``InvalidActionError`` (a ``ValueError``).
+
+    ## Rewards
+    1.0 on success, else 0.0. One grasp per episode (``max_attempts=1``).
+
+    ## Success
+    After the hold, the target is at least 10 cm above its start, touches both finger pads,
+    and no other object rose more than 5 cm. ``info["failure_reason"]`` is one of
+    ``wrong_object``, ``missed``, ``slipped``, ``ik_unreachable``, ``collision``,
+    ``invalid_grasp``, ``physics_error``, or None.
+
+    ## Randomizations
+    Object (uniform over the graspable objects of the split), resting pose (by its
+    probability), yaw (uniform) and position (uniform in the 0.28 × 0.38 m workspace). With
+    ``randomize=True`` also the table appearance, lights and a camera jitter (±1 cm, ±2°).
+    The instruction template and referring expression are drawn from the same generator, so
+    ``reset(seed=s)`` fixes the episode completely.
+
+    ## Arguments
+    ``object_set`` ("primitives" | "scanned" | an ``ObjectSet``), ``object_split`` ("seen" |
+    "unseen" | "all"), ``object_root`` (scanned-object root), ``image_size`` (int or (H, W)),
+    ``render_mode`` (None | "rgb_array" | "rgb_array_list": third-person view; the list mode
+    returns the frames of the executed motion for ``RecordVideo``), ``action_mode``,
+    ``randomize`` (bool or ``RandomizationConfig``), ``max_attempts``, ``executor``
+    (``ExecutorConfig``).
+
+    ## Version History
+    * v0: initial release.
+    """
+
+    def __init__(self, **kwargs: Any):
+        kwargs.pop("scene_kind", None)
+        kwargs.pop("num_objects", None)
+        super().__init__(scene_kind="single", **kwargs)

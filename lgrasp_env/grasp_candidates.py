@@ -1,0 +1,112 @@
+"""Ground-truth grasps of an object in the current scene: in the world, in the image, and
+whether the fingers have room to come down around it (privileged; used by the env to pick a
+solvable target, by the oracle and by the dataset generator)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from lgrasp_env.camera_model import CameraModel
+from lgrasp_env.grasp import Grasp
+from lgrasp_env.grasp_projection import LiftedGrasp, label_to_world, lift_rectangle, project_label
+from lgrasp_env.objects.object_model import GraspLabel
+from lgrasp_env.robots import robotiq_2f85_constants as f85
+from lgrasp_env.scene.scene_builder import CompiledScene, ObjectInstance
+
+MAX_AXIS_TILT = 0.26  # |z| of the closing axis: about 15° from horizontal for a top-down pick
+FINGER_THICKNESS = 0.012  # finger footprint along the closing axis (m)
+FINGER_CLEARANCE = 0.008  # free space wanted beyond the opening margin (m)
+PALM_RADIUS = 0.045  # the 2F-85 body seen from above (m)
+PALM_ABOVE_TCP = 0.11  # height of the palm's lower face above the TCP (m)
+
+
+@dataclass(frozen=True)
+class GraspCandidate:
+    label: GraspLabel
+    center: np.ndarray  # world
+    axis: np.ndarray  # world, unit
+    rectangle: Grasp  # image pixels
+    lifted: LiftedGrasp  # what the env would execute for ``rectangle``
+    clear: bool
+    score: float  # lower is better
+
+
+def _ray_hit_height(model, data, xy: np.ndarray, top: float) -> tuple[float, int]:
+    """Height of the first surface below (x, y) and the body hit (-1: nothing)."""
+    import mujoco
+
+    geom = np.array([-1], dtype=np.int32)
+    start = np.array([xy[0], xy[1], top])
+    distance = mujoco.mj_ray(model, data, start, np.array([0.0, 0.0, -1.0]), None, 1, -1, geom)
+    if distance < 0 or geom[0] < 0:
+        return -np.inf, -1
+    return top - distance, int(model.geom_bodyid[geom[0]])
+
+
+def fingers_clear(
+    model, data, lifted: LiftedGrasp, opening_margin: float, target_body: int
+) -> bool:
+    """True if both fingers and the palm can descend to ``lifted.pose`` without landing on
+    anything (the target included, which would mean the opening is too small)."""
+    pose = lifted.pose
+    centre, closing, across = pose[:3, 3], pose[:3, 1], pose[:3, 0]
+    bottom = centre[2] - f85.FINGERTIP_BELOW_TCP
+    half_open = min(lifted.opening + opening_margin, f85.MAX_OPENING) / 2
+    top = 1.0
+    for side in (-1.0, 1.0):
+        for along in (half_open + FINGER_CLEARANCE / 2, half_open + FINGER_THICKNESS):
+            for offset in (-0.011, 0.0, 0.011):
+                xy = (centre + side * along * closing + offset * across)[:2]
+                height, body = _ray_hit_height(model, data, xy, top)
+                # The table (world body) is kept clear by the IK limit and MIN_TCP_HEIGHT.
+                if body > 0 and height > bottom + 0.002:
+                    return False
+    palm_bottom = centre[2] + PALM_ABOVE_TCP
+    for angle in np.linspace(0, 2 * np.pi, 8, endpoint=False):
+        xy = centre[:2] + PALM_RADIUS * np.array([np.cos(angle), np.sin(angle)])
+        height, body = _ray_hit_height(model, data, xy, top)
+        if height > palm_bottom and body != target_body:
+            return False
+    return True
+
+
+def grasp_candidates(
+    model,
+    data,
+    instance: ObjectInstance,
+    camera: CameraModel,
+    depth: np.ndarray,
+    opening_margin: float,
+) -> list[GraspCandidate]:
+    """The object's labels that a top-down pick can execute now, best first."""
+    position = data.xpos[instance.body_id].copy()
+    rotation = data.xmat[instance.body_id].reshape(3, 3).copy()
+    com = data.xipos[instance.body_id]
+    candidates = []
+    for pose in instance.model.resting_poses:
+        for label in pose.grasps:
+            centre, axis = label_to_world(label, position, rotation)
+            if abs(axis[2]) > MAX_AXIS_TILT:
+                continue
+            rectangle = project_label(label, position, rotation, camera)
+            if not (0 <= rectangle.x < camera.width and 0 <= rectangle.y < camera.height):
+                continue
+            lifted = lift_rectangle(rectangle, depth, camera)
+            clear = fingers_clear(model, data, lifted, opening_margin, instance.body_id)
+            score = float(np.linalg.norm((centre - com)[:2])) + abs(float(axis[2]))
+            candidates.append(GraspCandidate(label, centre, axis, rectangle, lifted, clear, score))
+    # Several resting poses can hold the same label; keep unique rectangles.
+    candidates.sort(key=lambda c: (not c.clear, c.score))
+    return candidates
+
+
+def scene_candidates(
+    model, data, scene: CompiledScene, camera: CameraModel, depth: np.ndarray, margin: float
+) -> dict[str, list[GraspCandidate]]:
+    return {
+        inst.instance: grasp_candidates(model, data, inst, camera, depth, margin)
+        for inst in scene.instances
+        if inst.model.graspable
+    }

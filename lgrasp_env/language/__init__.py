@@ -1,0 +1,1 @@
+"""Instructions: templates and referring expressions that name one object uniquely."""

@@ -1,0 +1,58 @@
+"""Build every scanned object under a root: ``python -m lgrasp_env.objects.scanned.build_cli``."""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from lgrasp_env.objects.scanned.asset_cache import AssetCache
+from lgrasp_env.objects.scanned.object_builder import BuildConfig
+from lgrasp_env.objects.scanned.scanned_set import build_objects, object_folders, resolve_root
+
+
+@dataclass(frozen=True)
+class Args:
+    """Build MuJoCo-ready assets and validated grasp labels for a folder of scanned objects."""
+
+    root: Path | None = None
+    """Object root (default: $LGRASP_OBJECTS or ../shared/objects)."""
+    cache_dir: Path | None = None
+    """Cache folder (default: $LGRASP_CACHE/scanned or ~/.cache/lgrasp_env/scanned)."""
+    workers: int = 2
+    """Objects built in parallel."""
+    rebuild: bool = False
+    """Ignore cached entries and build again."""
+    only: tuple[str, ...] = ()
+    """Build only these object ids."""
+    build: BuildConfig = field(default_factory=BuildConfig)
+    """Pipeline parameters."""
+
+
+def main(args: Args) -> None:
+    folders = object_folders(resolve_root(args.root))
+    if args.only:
+        folders = [f for f in folders if f.name in args.only]
+    cache = AssetCache(args.cache_dir)
+    start = time.perf_counter()
+    rows = []
+    for model, report in build_objects(
+        folders, args.build, cache, args.rebuild, args.workers, progress=True
+    ):
+        rows.append(report)
+        print(
+            f"{report.object_id:28s} hulls {report.hulls:2d}  build {report.seconds:6.1f} s  "
+            f"poses {report.poses}  grasps {report.validated:3d}/{report.sampled:3d} "
+            f"({report.ratio:4.0%})  {'cached' if report.cached else 'built'}"
+            f"{'' if model.graspable else '  [clutter only]'}",
+            flush=True,
+        )
+    total = time.perf_counter() - start
+    cached = sum(r.cached for r in rows)
+    print(f"{len(rows)} objects ({cached} from cache) in {total:.2f} s; cache: {cache.root}")
+
+
+if __name__ == "__main__":
+    import tyro
+
+    main(tyro.cli(Args))

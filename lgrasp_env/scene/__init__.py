@@ -1,0 +1,1 @@
+"""Scene construction: arena (table, lights, camera), object placement, and the compiled model."""

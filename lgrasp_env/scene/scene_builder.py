@@ -1,0 +1,135 @@
+"""Build time: compile robot + arena + every object of the pool into one MjModel, once.
+
+At episode time a scene *activates* some of those objects: they collide and are placed on
+the table; the rest are parked far outside every camera, weightless and without contacts.
+One model per env means one compile and one rendering context (dm_control's build-time /
+episode-time split; ManiSkill's reconfiguration without recompiling).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from lgrasp_env.objects.object_model import ObjectModel, add_object_to_body
+from lgrasp_env.robots import kinova_gen3_constants as gen3
+from lgrasp_env.scene.arena import add_arena
+from lgrasp_env.scene.arena_config import ArenaConfig
+
+PARKING_ORIGIN = (6.0, 6.0, 0.5)  # far from the table and from every camera
+PARKING_SPACING = 0.5
+
+
+@dataclass(frozen=True)
+class ObjectInstance:
+    """One object taking part in the current scene."""
+
+    instance: str  # scene-local name: "obj0", "obj1", ...
+    model: ObjectModel
+    body_id: int
+    qpos_address: int  # start of its free joint's 7 qpos (xyz + wxyz)
+    qvel_address: int
+    geom_ids: tuple[int, ...]  # collision geoms
+
+
+@dataclass
+class CompiledScene:
+    model: object  # mujoco.MjModel, shared by every scene of the env
+    instances: tuple[ObjectInstance, ...]
+
+    def instance(self, name: str) -> ObjectInstance:
+        for inst in self.instances:
+            if inst.instance == name:
+                return inst
+        raise KeyError(f"no instance {name!r}; scene has {[i.instance for i in self.instances]}")
+
+
+def parking_position(index: int) -> tuple[float, float, float]:
+    x0, y0, z0 = PARKING_ORIGIN
+    return (x0 + PARKING_SPACING * (index % 10), y0 + PARKING_SPACING * (index // 10), z0)
+
+
+class SceneBuilder:
+    """Compiles the env's single model and activates object subsets for episodes."""
+
+    def __init__(self, arena: ArenaConfig, objects: Sequence[ObjectModel]):
+        from lgrasp_env.robots.kinova_gen3 import build_robot_spec
+
+        self.arena = arena
+        self.objects = tuple(objects)
+        spec = build_robot_spec()
+        add_arena(spec, arena)
+        robot_spec = spec.copy()
+        self._add_keyframes(robot_spec, 0)
+        self.robot_model = robot_spec.compile()  # robot + arena only: the IK model
+        for index, obj in enumerate(self.objects):
+            body = spec.worldbody.add_body(name=f"object/{obj.id}", pos=list(parking_position(index)))
+            body.add_freejoint(name=f"object/{obj.id}/joint")
+            add_object_to_body(spec, body, obj, prefix=f"object/{obj.id}/")
+        self._add_keyframes(spec, len(self.objects))
+        self.model = spec.compile()
+        self.spec = spec
+        model = self.model
+        self._body = {}
+        self._joint_qpos, self._joint_dof, self._geoms = {}, {}, {}
+        for obj in self.objects:
+            body_id = model.body(f"object/{obj.id}").id
+            joint_id = model.joint(f"object/{obj.id}/joint").id
+            self._body[obj.id] = body_id
+            self._joint_qpos[obj.id] = int(model.jnt_qposadr[joint_id])
+            self._joint_dof[obj.id] = int(model.jnt_dofadr[joint_id])
+            self._geoms[obj.id] = tuple(
+                g
+                for g in range(model.ngeom)
+                if model.geom_bodyid[g] == body_id and model.geom_contype[g] != 0
+            )
+        self._nominal_contype = model.geom_contype.copy()
+        self._nominal_conaffinity = model.geom_conaffinity.copy()
+
+    @staticmethod
+    def _add_keyframes(spec, n_objects: int) -> None:
+        gripper_zeros = [0.0] * 8
+        for name, arm in (("observe", gen3.OBSERVE_QPOS), ("home", gen3.HOME_QPOS)):
+            qpos = [*arm, *gripper_zeros]
+            for i in range(n_objects):
+                qpos += [*parking_position(i), 1.0, 0.0, 0.0, 0.0]
+            spec.add_key(name=name, qpos=qpos, ctrl=[*arm, 0.0])
+
+    def activate(self, objects: Sequence[ObjectModel], data) -> CompiledScene:
+        """Make ``objects`` the scene: enable their contacts and gravity, park the rest."""
+        model = self.model
+        active = {o.id for o in objects}
+        for index, obj in enumerate(self.objects):
+            geoms = list(self._geoms[obj.id])
+            body = self._body[obj.id]
+            if obj.id in active:
+                model.geom_contype[geoms] = self._nominal_contype[geoms]
+                model.geom_conaffinity[geoms] = self._nominal_conaffinity[geoms]
+                model.body_gravcomp[body] = 0.0
+            else:
+                model.geom_contype[geoms] = 0
+                model.geom_conaffinity[geoms] = 0
+                model.body_gravcomp[body] = 1.0
+                address = self._joint_qpos[obj.id]
+                data.qpos[address : address + 3] = parking_position(index)
+                data.qpos[address + 3 : address + 7] = (1.0, 0.0, 0.0, 0.0)
+                data.qvel[self._joint_dof[obj.id] : self._joint_dof[obj.id] + 6] = 0.0
+        instances = tuple(
+            ObjectInstance(
+                f"obj{i}",
+                obj,
+                self._body[obj.id],
+                self._joint_qpos[obj.id],
+                self._joint_dof[obj.id],
+                self._geoms[obj.id],
+            )
+            for i, obj in enumerate(objects)
+        )
+        return CompiledScene(model, instances)
+
+
+def object_positions(data, scene: CompiledScene) -> np.ndarray:
+    """(N, 3) world positions of the scene's object bodies."""
+    return np.array([data.xpos[inst.body_id] for inst in scene.instances]).reshape(-1, 3)

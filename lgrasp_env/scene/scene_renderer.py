@@ -1,0 +1,104 @@
+"""Offscreen rendering of the scene: RGB and depth from one pass, segmentation on demand.
+
+Uses MuJoCo's public GL API directly (``GLContext``, ``MjrContext``, ``mjr_readPixels``) so
+colour and depth come from the same draw, which halves the cost of an observation.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+# Visible geom groups: 0-2 (visual); 3 = collision hulls, 4-5 = sites and markers are hidden.
+VISIBLE_GROUPS = (1, 1, 1, 0, 0, 0)
+
+
+class SceneRenderer:
+    """One offscreen GL context for one model, at a fixed image size."""
+
+    def __init__(self, model, height: int, width: int, max_geom: int = 2000):
+        import mujoco
+
+        self.model = model
+        self.height, self.width = height, width
+        self._gl = mujoco.GLContext(max(width, 640), max(height, 480))
+        self._gl.make_current()
+        self._context = mujoco.MjrContext(model, mujoco.mjtFontScale.mjFONTSCALE_150)
+        mujoco.mjr_setBuffer(mujoco.mjtFramebuffer.mjFB_OFFSCREEN, self._context)
+        self._scene = mujoco.MjvScene(model, maxgeom=max_geom)
+        self._option = mujoco.MjvOption()
+        self._option.geomgroup[:] = VISIBLE_GROUPS
+        self._option.sitegroup[:] = 0
+        self._perturb = mujoco.MjvPerturb()
+        self._rect = mujoco.MjrRect(0, 0, width, height)
+        self._rgb = np.empty((height, width, 3), dtype=np.uint8)
+        self._depth = np.empty((height, width), dtype=np.float32)
+
+    def _draw(self, data, camera) -> None:
+        import mujoco
+
+        self._gl.make_current()
+        mujoco.mjv_updateScene(
+            self.model, data, self._option, self._perturb, camera, mujoco.mjtCatBit.mjCAT_ALL, self._scene
+        )
+        mujoco.mjr_render(self._rect, self._scene, self._context)
+
+    @staticmethod
+    def _fixed_camera(model, name: str):
+        import mujoco
+
+        camera = mujoco.MjvCamera()
+        camera.type = mujoco.mjtCamera.mjCAMERA_FIXED
+        camera.fixedcamid = model.camera(name).id
+        return camera
+
+    def rgbd(self, data, camera: str) -> tuple[np.ndarray, np.ndarray]:
+        """(rgb uint8 H×W×3, depth float32 H×W in metres along the optical axis)."""
+        import mujoco
+
+        self._draw(data, self._fixed_camera(self.model, camera))
+        mujoco.mjr_readPixels(self._rgb, self._depth, self._rect, self._context)
+        # OpenGL's origin is bottom-left: flip so row 0 is the top of the image.
+        rgb = np.flipud(self._rgb).copy()
+        z_buffer = np.flipud(self._depth)
+        extent = self.model.stat.extent
+        near = self.model.vis.map.znear * extent
+        far = self.model.vis.map.zfar * extent
+        depth = (near / (1.0 - z_buffer * (1.0 - near / far))).astype(np.float32)
+        return rgb, depth
+
+    def segmentation(self, data, camera: str) -> np.ndarray:
+        """Body id per pixel (-1 where no geom is seen)."""
+        import mujoco
+
+        self._scene.flags[mujoco.mjtRndFlag.mjRND_SEGMENT] = True
+        self._scene.flags[mujoco.mjtRndFlag.mjRND_IDCOLOR] = True
+        try:
+            self._draw(data, self._fixed_camera(self.model, camera))
+            mujoco.mjr_readPixels(self._rgb, None, self._rect, self._context)
+        finally:
+            self._scene.flags[mujoco.mjtRndFlag.mjRND_SEGMENT] = False
+            self._scene.flags[mujoco.mjtRndFlag.mjRND_IDCOLOR] = False
+        pixels = np.flipud(self._rgb).astype(np.int64)
+        segid = pixels[..., 0] + pixels[..., 1] * 256 + pixels[..., 2] * 256**2 - 1
+        body = np.full(segid.shape, -1, dtype=np.int32)
+        valid = (segid >= 0) & (segid < self._scene.ngeom)
+        geom_types = np.array([self._scene.geoms[i].objtype for i in range(self._scene.ngeom)])
+        geom_ids = np.array([self._scene.geoms[i].objid for i in range(self._scene.ngeom)])
+        is_geom = np.zeros(segid.shape, dtype=bool)
+        is_geom[valid] = geom_types[segid[valid]] == int(mujoco.mjtObj.mjOBJ_GEOM)
+        body[is_geom] = self.model.geom_bodyid[geom_ids[segid[is_geom]]]
+        return body
+
+    def third_person(self, data, distance: float = 1.5, azimuth: float = 145.0) -> np.ndarray:
+        import mujoco
+
+        camera = mujoco.MjvCamera()
+        camera.lookat[:] = [0.4, 0.0, 0.1]
+        camera.distance, camera.azimuth, camera.elevation = distance, azimuth, -30.0
+        self._draw(data, camera)
+        mujoco.mjr_readPixels(self._rgb, None, self._rect, self._context)
+        return np.flipud(self._rgb).copy()
+
+    def close(self) -> None:
+        self._context.free()
+        self._gl.free()

@@ -1,0 +1,99 @@
+"""Grasp policies behind one protocol (``policies.policy.Policy``) and a registry of names.
+
+``load(name)`` builds a registered policy: the privileged ``oracle``, the ``random`` baseline,
+and the learned rectangle predictors (``graspmamba``, ``graspmamba-nofusion``, ``grconvnet``,
+``ggcnn``) from their committed checkpoints. Imports are deferred, so ``import policies``
+pulls in neither MuJoCo nor torch.
+"""
+
+from __future__ import annotations
+
+import importlib
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from lgrasp_env.exceptions import AssetError, UnknownNameError
+from policies.policy import Policy
+
+CHECKPOINT_DIR = Path(__file__).resolve().parent / "checkpoints"
+
+
+@dataclass(frozen=True)
+class PolicyEntry:
+    """Where a registered policy lives: ``module:attr``, plus a checkpoint for learned ones."""
+
+    target: str
+    checkpoint: str | None = None  # file name under policies/checkpoints/
+    description: str = ""
+
+
+_REGISTRY: dict[str, PolicyEntry] = {
+    "oracle": PolicyEntry(
+        "policies.oracle_policy:OraclePolicy", description="privileged ground-truth grasps"
+    ),
+    "random": PolicyEntry("policies.random_policy:RandomPolicy", description="uniform rectangles"),
+    "graspmamba": PolicyEntry(
+        "policies.learned_policy:LearnedGraspPolicy", "graspmamba.pt", "GraspMamba (Nguyen 2024)"
+    ),
+    "graspmamba-nofusion": PolicyEntry(
+        "policies.learned_policy:LearnedGraspPolicy",
+        "graspmamba-nofusion.pt",
+        "GraspMamba without the hierarchical language fusion",
+    ),
+    "grconvnet": PolicyEntry(
+        "policies.learned_policy:LearnedGraspPolicy", "grconvnet.pt", "GR-ConvNet + text"
+    ),
+    "ggcnn": PolicyEntry("policies.learned_policy:LearnedGraspPolicy", "ggcnn.pt", "GG-CNN + text"),
+}
+
+
+def available_policies() -> tuple[str, ...]:
+    """Registered policy names, in registry order (reference policies first)."""
+    return tuple(_REGISTRY)
+
+
+def checkpoint_path(name: str) -> Path | None:
+    """The checkpoint a registered learned policy loads, or None for non-learned ones."""
+    entry = _entry(name)
+    return None if entry.checkpoint is None else CHECKPOINT_DIR / entry.checkpoint
+
+
+def load(name: str, **kwargs: Any) -> Policy:
+    """Build the policy registered as ``name``; ``kwargs`` go to its constructor.
+
+    Raises ``UnknownNameError`` (listing the valid names) for an unknown name and
+    ``AssetError`` naming the missing file and the train command when a learned policy's
+    checkpoint is absent.
+    """
+    entry = _entry(name)
+    if entry.checkpoint is None:
+        return _import_attr(entry.target)(**kwargs)
+    path = CHECKPOINT_DIR / entry.checkpoint
+    if not path.is_file():
+        raise AssetError(
+            f"policy {name!r} needs its checkpoint {path}, which does not exist. "
+            f"Train it with `python -m policies.train --model {_train_model(name)} --data DATA "
+            f"--out runs/train-{name}` and copy runs/train-{name}/best.pt to {path}, or load "
+            "another checkpoint with policies.learned_policy.LearnedGraspPolicy.from_checkpoint."
+        )
+    return _import_attr(entry.target).from_checkpoint(path, **kwargs)
+
+
+def _train_model(name: str) -> str:
+    return name  # registry names are policies.train's --model choices
+
+
+def _entry(name: str) -> PolicyEntry:
+    if name not in _REGISTRY:
+        raise UnknownNameError("policy", name, _REGISTRY)
+    return _REGISTRY[name]
+
+
+def _import_attr(target: str) -> Any:
+    module_name, _, attr = target.partition(":")
+    module = importlib.import_module(module_name)
+    return getattr(module, attr)
+
+
+__all__ = ["CHECKPOINT_DIR", "Policy", "available_policies", "checkpoint_path", "load"]

@@ -1,0 +1,19 @@
+"""Training data for learned policies: a torch Dataset over the Grasp-Anything layout."""
+
+from __future__ import annotations
+
+from policies.data.grasp_anything_dataset import (
+    GraspAnythingDataset,
+    collate_grasp_samples,
+    crop_resize_rectangles,
+    draw_grasp_targets,
+    rotate_rectangles_90,
+)
+
+__all__ = [
+    "GraspAnythingDataset",
+    "collate_grasp_samples",
+    "crop_resize_rectangles",
+    "draw_grasp_targets",
+    "rotate_rectangles_90",
+]

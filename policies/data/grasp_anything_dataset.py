@@ -1,0 +1,218 @@
+"""GraspAnythingDataset: a torch Dataset over the Grasp-Anything layout with GR-ConvNet targets.
+
+Reads our rendered datasets and real Grasp-Anything downloads alike (depth is ours only).
+Each item is one (image, object) sample::
+
+    image        float32 (C, H, W): RGB /255 minus its scalar mean; + depth (clip(d - mean, ±1))
+                 as the LAST channel when use_depth, so channels 0..2 are always RGB
+    instruction  str (the object name where the layout has no grasp_instructions/)
+    pos          float32 (1, H, W): 1 inside the compact rectangles (opening/3 x jaw height)
+    cos, sin     float32 (1, H, W): cos 2θ, sin 2θ (background: angle 0, so cos = 1)
+    width        float32 (1, H, W): clip(opening, 0, S/2) / (S/2)
+    grasps       float32 (N, 5): ground-truth (x, y, θ, w, h) in this item's pixels
+    sample_id    str, the stem ``<scene_id>_<obj>``
+
+Coordinates are continuous pixels: pixel (r, c) covers [c, c+1) x [r, r+1), as in the env's
+pinhole projection. Augmentation (``augment=True``) rotates by k·90° (anticlockwise in the
+image, so θ grows by k·π/2) and zooms by a centre crop of U(0.5, 1) of the side, both drawn
+from ``np.random.default_rng([seed, index, epoch])``; call ``set_epoch`` between epochs
+(with ``persistent_workers=False`` so DataLoader workers see it). Rectangles whose centre
+leaves the image are dropped, as they cannot be predicted there.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+from PIL import Image
+from torch.utils.data import Dataset
+
+from lgrasp_env.datasets import depth_path, image_path, read_sample, read_split
+
+TARGET_KEYS = ("pos", "cos", "sin", "width")
+
+
+def rotate_rectangles_90(rects: np.ndarray, size: float, k: int) -> np.ndarray:
+    """Rectangles after ``np.rot90(image, k)`` of a ``size``-square image (anticlockwise)."""
+    out = np.array(rects, dtype=np.float64).reshape(-1, 5)
+    for _ in range(k % 4):
+        x, y = out[:, 0].copy(), out[:, 1].copy()
+        out[:, 0], out[:, 1] = y, size - x
+        out[:, 2] += math.pi / 2
+    out[:, 2] = (out[:, 2] + math.pi / 2) % math.pi - math.pi / 2
+    return out
+
+
+def crop_resize_rectangles(
+    rects: np.ndarray, box: tuple[float, float, float, float], out_size: int
+) -> np.ndarray:
+    """Rectangles after cropping the square ``box`` (x0, y0, x1, y1) and resizing to out_size."""
+    out = np.array(rects, dtype=np.float64).reshape(-1, 5)
+    scale = out_size / (box[2] - box[0])
+    out[:, 0] = (out[:, 0] - box[0]) * scale
+    out[:, 1] = (out[:, 1] - box[1]) * scale
+    out[:, 3:5] *= scale
+    return out
+
+
+def draw_grasp_targets(rects: np.ndarray, size: int) -> dict[str, np.ndarray]:
+    """GR-ConvNet targets: fill each compact rectangle (opening/3 x full jaw height).
+
+    Later rectangles overwrite earlier ones. A rectangle too thin to cover any pixel centre
+    still marks the pixel holding its centre, so every kept grasp leaves a positive.
+    """
+    pos = np.zeros((size, size), np.float32)
+    ang = np.zeros((size, size), np.float32)
+    opening = np.zeros((size, size), np.float32)
+    for x, y, a, w, h in np.asarray(rects, dtype=np.float64).reshape(-1, 5):
+        half_u, half_v = w / 6.0, h / 2.0
+        reach = math.hypot(half_u, half_v) + 1.0
+        c0, c1 = max(int(x - reach), 0), min(int(x + reach) + 1, size)
+        r0, r1 = max(int(y - reach), 0), min(int(y + reach) + 1, size)
+        if c0 >= c1 or r0 >= r1:
+            continue
+        dx = np.arange(c0, c1)[None, :] + 0.5 - x
+        dy = np.arange(r0, r1)[:, None] + 0.5 - y
+        along = dx * math.cos(a) - dy * math.sin(a)  # closing axis (cos a, -sin a)
+        across = dx * math.sin(a) + dy * math.cos(a)
+        inside = (np.abs(along) <= half_u) & (np.abs(across) <= half_v)
+        rows, cols = np.nonzero(inside)
+        rows, cols = rows + r0, cols + c0
+        if rows.size == 0 and 0 <= x < size and 0 <= y < size:
+            rows, cols = np.array([int(y)]), np.array([int(x)])
+        pos[rows, cols], ang[rows, cols], opening[rows, cols] = 1.0, a, w
+    half = size / 2.0
+    return {
+        "pos": pos,
+        "cos": np.cos(2 * ang),
+        "sin": np.sin(2 * ang),
+        "width": np.clip(opening, 0.0, half) / half,
+    }
+
+
+def _load_square(path: Path, mode: str) -> tuple[Image.Image, float, float]:
+    """The image centre-cropped to a square (Grasp-Anything is square already), and its offset."""
+    img = Image.open(path).convert(mode) if mode == "RGB" else Image.open(path)
+    w, h = img.size
+    side = min(w, h)
+    ox, oy = (w - side) // 2, (h - side) // 2
+    if (w, h) != (side, side):
+        img = img.crop((ox, oy, ox + side, oy + side))
+    return img, float(ox), float(oy)
+
+
+class GraspAnythingDataset(Dataset):
+    """(image, object) samples of a split of the Grasp-Anything layout; see the module doc.
+
+    ``split`` is ``"train"``, ``"test_seen"``, ``"test_unseen"``, ``"seen"`` / ``"unseen"``
+    (the Grasp-Anything lists) or a path to a pickled ``.obj`` stem list.
+    """
+
+    def __init__(
+        self,
+        root: str | os.PathLike[str],
+        split: str | os.PathLike[str] = "train",
+        image_size: int = 224,
+        augment: bool = False,
+        use_depth: bool = False,
+        seed: int = 0,
+    ) -> None:
+        if image_size <= 0:
+            raise ValueError(f"image_size must be > 0, got {image_size}")
+        self.root = Path(root)
+        self.stems = read_split(self.root, split)
+        self.image_size, self.augment, self.use_depth, self.seed = (
+            image_size,
+            augment,
+            use_depth,
+            seed,
+        )
+        self.epoch = 0
+
+    def set_epoch(self, epoch: int) -> None:
+        """Draw fresh augmentations: the per-sample generator is seeded by (seed, index, epoch)."""
+        self.epoch = int(epoch)
+
+    def __len__(self) -> int:
+        return len(self.stems)
+
+    def __getitem__(self, index: int) -> dict[str, Any]:
+        stem = self.stems[index]
+        sample = read_sample(self.root, stem)
+        rgb, ox, oy = _load_square(image_path(self.root, sample.scene_id), "RGB")
+        side = float(rgb.size[0])
+        rects = sample.rectangles.copy()
+        rects[:, 0] -= ox
+        rects[:, 1] -= oy
+
+        k, zoom = 0, 1.0
+        if self.augment:
+            rng = np.random.default_rng([self.seed, index, self.epoch])
+            k, zoom = int(rng.integers(0, 4)), float(rng.uniform(0.5, 1.0))
+        crop = zoom * side
+        box = ((side - crop) / 2, (side - crop) / 2, (side + crop) / 2, (side + crop) / 2)
+        size = self.image_size
+
+        rgb_arr = np.rot90(np.asarray(rgb), k).copy()
+        rgb_arr = np.asarray(
+            Image.fromarray(rgb_arr).resize((size, size), Image.Resampling.BILINEAR, box=box),
+            dtype=np.float32,
+        )
+        channels = [(rgb_arr / 255.0 - (rgb_arr / 255.0).mean()).transpose(2, 0, 1)]
+        if self.use_depth:
+            channels.append(self._depth(sample.scene_id, k, box, ox, oy)[None])
+        image = np.concatenate(channels, axis=0).astype(np.float32)
+
+        rects = crop_resize_rectangles(rotate_rectangles_90(rects, side, k), box, size)
+        inside = (
+            (rects[:, 0] >= 0) & (rects[:, 0] < size) & (rects[:, 1] >= 0) & (rects[:, 1] < size)
+        )
+        rects = rects[inside]
+        targets = draw_grasp_targets(rects, size)
+        item: dict[str, Any] = {
+            "image": torch.from_numpy(image),
+            "instruction": sample.instruction,
+        }
+        for key in TARGET_KEYS:
+            item[key] = torch.from_numpy(targets[key][None].astype(np.float32))
+        item["grasps"] = torch.from_numpy(rects.astype(np.float32).reshape(-1, 5))
+        item["sample_id"] = stem
+        return item
+
+    def _depth(
+        self, scene_id: str, k: int, box: tuple[float, ...], ox: float, oy: float
+    ) -> np.ndarray:
+        path = depth_path(self.root, scene_id)
+        if not path.exists():
+            raise FileNotFoundError(
+                f"use_depth=True but {path} is missing (real Grasp-Anything has no depth/ folder)"
+            )
+        depth = np.load(path).astype(np.float32)
+        side = min(depth.shape)
+        r0, c0 = int(oy), int(ox)
+        depth = np.rot90(depth[r0 : r0 + side, c0 : c0 + side], k).copy()
+        size = self.image_size
+        depth = np.asarray(
+            Image.fromarray(depth).resize((size, size), Image.Resampling.BILINEAR, box=box),
+            dtype=np.float32,
+        )
+        return np.clip(depth - depth.mean(), -1.0, 1.0)
+
+
+def collate_grasp_samples(samples: Sequence[dict[str, Any]]) -> dict[str, Any]:
+    """Stack image and target maps; keep instructions, ids and (N_i, 5) grasps as lists."""
+    if not samples:
+        raise ValueError("collate_grasp_samples needs at least one sample")
+    batch: dict[str, Any] = {
+        key: torch.stack([s[key] for s in samples]) for key in ("image", *TARGET_KEYS)
+    }
+    batch["instruction"] = [s["instruction"] for s in samples]
+    batch["grasps"] = [s["grasps"] for s in samples]
+    batch["sample_id"] = [s["sample_id"] for s in samples]
+    return batch

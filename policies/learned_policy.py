@@ -1,0 +1,150 @@
+"""LearnedGraspPolicy: a trained grasp network behind the policy protocol.
+
+The observation's RGB(-D) image is padded (edge-replicated) to a square, so the scale is
+uniform and angles survive, resized to the network's input, normalised like the training
+data (RGB /255 minus its mean; depth minus its mean, clipped to ±1, as the last channel),
+and the decoded rectangles are mapped back to the observation's pixels.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from lgrasp_env.exceptions import AssetError
+from lgrasp_env.grasp import Grasp
+
+
+class LearnedGraspPolicy:
+    """``act(obs)`` -> best rectangle ``[x, y, angle, width, height]`` (float32) in obs pixels."""
+
+    def __init__(
+        self,
+        model: Any,
+        text_encoder: Any,
+        model_name: str,
+        image_size: int = 224,
+        use_depth: bool = False,
+        decode: dict[str, Any] | None = None,
+        device: str = "cpu",
+    ):
+        from policies.models.grasp_decoding import DecodeConfig
+
+        self.model = model.to(device).eval()
+        self.text_encoder = text_encoder
+        self.name = model_name
+        self.image_size = image_size
+        self.use_depth = use_depth
+        # A policy must always act, so fall back to the best pixel when no peak passes.
+        self.decode = DecodeConfig(**{**(decode or {}), "fallback_to_argmax": True})
+        self.device = device
+
+    @classmethod
+    def from_checkpoint(
+        cls, path: str | Path, device: str = "cpu", text_encoder: Any = None
+    ) -> LearnedGraspPolicy:
+        """Load a checkpoint written by ``policies.train``; ``text_encoder`` overrides the
+        encoder named in it (e.g. to share one instance between policies)."""
+        import torch
+
+        from policies.models import build_model
+        from policies.text_encoders import build_text_encoder
+
+        path = Path(path)
+        if not path.is_file():
+            raise AssetError(f"grasp-model checkpoint not found: {path}")
+        ckpt = torch.load(path, map_location="cpu", weights_only=False)
+        for key in ("model", "config", "state_dict", "text_encoder"):
+            if key not in ckpt:
+                raise AssetError(f"{path} is not a policies.train checkpoint: no {key!r} entry")
+        model = build_model(ckpt["model"], **ckpt["config"])
+        model.load_state_dict(ckpt["state_dict"])
+        if text_encoder is None:
+            text_encoder = build_text_encoder(
+                ckpt["text_encoder"], ckpt.get("text_encoder_path"), device
+            )
+        return cls(
+            model,
+            text_encoder,
+            ckpt["model"],
+            ckpt.get("image_size", 224),
+            ckpt.get("use_depth", False),
+            ckpt.get("decode"),
+            device,
+        )
+
+    def reset(self, env: Any) -> None:
+        """Learned policies see only observations."""
+
+    def act(self, obs: dict[str, Any]) -> np.ndarray:
+        return self.act_batch([obs])[0]
+
+    def act_topk(self, obs: dict[str, Any], k: int) -> list[np.ndarray]:
+        """Up to ``k`` rectangles, best first (at least one)."""
+        return [g.to_action() for g in self.predict([obs], k)[0]]
+
+    def act_batch(self, observations: list[dict[str, Any]]) -> list[np.ndarray]:
+        return [grasps[0].to_action() for grasps in self.predict(observations, 1)]
+
+    def predict(self, observations: list[dict[str, Any]], k: int = 1) -> list[list[Grasp]]:
+        """Ranked ``Grasp``s in each observation's pixel coordinates."""
+        import torch
+
+        from policies.models.grasp_decoding import decode_batch
+
+        if not observations:
+            return []
+        images, transforms = zip(*(self._preprocess(obs) for obs in observations), strict=True)
+        with torch.no_grad():
+            text = self.text_encoder.encode([str(obs["instruction"]) for obs in observations])
+            maps = self.model(torch.stack(images).to(self.device), text.to(self.device))
+        out = []
+        for grasps, (scale, pad_x, pad_y) in zip(
+            decode_batch(maps, k, self.decode), transforms, strict=True
+        ):
+            out.append(
+                [
+                    Grasp(
+                        g.x / scale - pad_x,
+                        g.y / scale - pad_y,
+                        g.angle,
+                        g.width / scale,
+                        g.height / scale,
+                    )
+                    for g in grasps
+                ]
+            )
+        return out
+
+    def _preprocess(self, obs: dict[str, Any]) -> tuple[Any, tuple[float, float, float]]:
+        """(C, S, S) network input and (scale, pad_x, pad_y) with x_net = (x_obs + pad_x) * scale."""
+        import torch
+        import torch.nn.functional as F
+
+        rgb = np.asarray(obs["rgb"])
+        if rgb.ndim != 3 or rgb.shape[2] != 3:
+            raise ValueError(f"obs['rgb'] must be H x W x 3, got shape {rgb.shape}")
+        h, w = rgb.shape[:2]
+        side = max(h, w)
+        pad_y, pad_x = (side - h) // 2, (side - w) // 2
+        pads = ((pad_y, side - h - pad_y), (pad_x, side - w - pad_x))
+        channels = [np.pad(rgb.astype(np.float32) / 255.0, (*pads, (0, 0)), mode="edge")]
+        if self.use_depth:
+            if "depth" not in obs:
+                raise ValueError("this model was trained with depth, but obs has no 'depth'")
+            depth = np.asarray(obs["depth"], dtype=np.float32).reshape(h, w)
+            channels.append(np.pad(depth, pads, mode="edge")[..., None])
+        x = torch.from_numpy(np.concatenate(channels, axis=2)).permute(2, 0, 1)[None]
+        size = self.image_size
+        if side != size:
+            # Pixel c covers [c, c+1) at both resolutions, so coordinates scale by size/side.
+            x = F.interpolate(
+                x, size=(size, size), mode="bilinear", align_corners=False, antialias=True
+            )
+        x = x[0]
+        x[:3] -= x[:3].mean()
+        if self.use_depth:
+            x[3] = (x[3] - x[3].mean()).clamp(-1.0, 1.0)
+        return x.contiguous(), (size / side, float(pad_x), float(pad_y))

@@ -1,0 +1,61 @@
+"""Grasp detection networks (torch-only): GraspMamba, its no-fusion ablation, GR-ConvNet and
+GG-CNN with text, plus their decoding and losses.
+
+Every model maps ``(image (B, C, H, W), text embedding (B, D))`` to ``GraspMaps``. Model
+modules are imported by ``build_model`` so that importing this package stays cheap.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import NamedTuple
+
+import torch
+
+from lgrasp_env.exceptions import UnknownNameError
+
+MODEL_NAMES: tuple[str, ...] = ("graspmamba", "graspmamba-nofusion", "grconvnet", "ggcnn")
+
+
+class GraspMaps(NamedTuple):
+    """The four per-pixel outputs, each (B, 1, H, W): quality, cos 2θ, sin 2θ, width/scale."""
+
+    pos: torch.Tensor
+    cos: torch.Tensor
+    sin: torch.Tensor
+    width: torch.Tensor
+
+
+def _model_class_and_config(name: str) -> tuple[type, type, dict]:
+    if name in ("graspmamba", "graspmamba-nofusion"):
+        from policies.models.graspmamba import GraspMamba, GraspMambaConfig
+
+        fixed = {"fusion": "hierarchical" if name == "graspmamba" else "last"}
+        return GraspMamba, GraspMambaConfig, fixed
+    if name == "grconvnet":
+        from policies.models.grconvnet import GRConvNetConfig, GRConvNetText
+
+        return GRConvNetText, GRConvNetConfig, {}
+    if name == "ggcnn":
+        from policies.models.ggcnn import GGCNNConfig, GGCNNText
+
+        return GGCNNText, GGCNNConfig, {}
+    raise UnknownNameError("grasp model", name, MODEL_NAMES)
+
+
+def build_model(name: str, **config) -> torch.nn.Module:
+    """A fresh model by registry name; ``config`` overrides fields of its config dataclass."""
+    model_cls, config_cls, fixed = _model_class_and_config(name)
+    fields = {f.name for f in dataclasses.fields(config_cls)}
+    unknown = sorted(set(config) - fields)
+    if unknown:
+        raise TypeError(
+            f"{name}: unknown config field(s) {unknown}; valid fields: {', '.join(sorted(fields))}"
+        )
+    for key, value in fixed.items():
+        if key in config and config[key] != value:
+            raise ValueError(f"{name} fixes {key}={value!r}, got {config[key]!r}")
+    return model_cls(config_cls(**{**config, **fixed}))
+
+
+__all__ = ["MODEL_NAMES", "GraspMaps", "build_model"]

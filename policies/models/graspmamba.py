@@ -1,0 +1,133 @@
+"""GraspMamba (Nguyen et al. 2024, arXiv 2409.14403): MambaVision features fused with text.
+
+Per stage l, Φ_l = Conv3×3(Concat(Conv1×1(X_l), Conv1×1(T_exp))); top-down, F_L = Φ_L and
+F_l = Φ_l + BilinearUpsample(Conv3×3(F_{l+1})). F_1 (H/4) goes through a GR-ConvNet-style
+transposed-conv head to quality, cos 2θ, sin 2θ and width maps at input resolution.
+``fusion="last"`` is the paper's ablation: text enters the last stage only.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+from typing import Literal
+
+import torch
+import torch.nn.functional as F
+from torch import nn
+
+from lgrasp_env.exceptions import UnknownNameError
+from policies.models import GraspMaps
+from policies.models.mambavision import MambaVision, backbone_config
+from policies.models.selective_scan import ScanMode
+
+FUSION_MODES = ("hierarchical", "last")
+
+
+@dataclass(frozen=True)
+class GraspMambaConfig:
+    backbone: str = "small"
+    """MambaVision config name: T, T2, S or small."""
+    in_channels: int = 3
+    """3 for RGB, 4 for RGB-D."""
+    text_dim: int = 384
+    """Size of the sentence embedding (384 MiniLM, 512 CLIP ViT-B/32)."""
+    fusion_dim: int = 128
+    """Channels F of every fused map."""
+    fusion: Literal["hierarchical", "last"] = "hierarchical"
+    """hierarchical: text at every stage; last: text at the last stage only (ablation)."""
+    dropout: float = 0.1
+    """Dropout before each output head."""
+    scan_mode: ScanMode = "auto"
+    """Selective-scan implementation (auto: sequential without grad, parallel with grad)."""
+
+
+class StageFusion(nn.Module):
+    """Φ = Conv3×3(Concat(Conv1×1(X), Conv1×1(T_exp))), followed by BN + GELU."""
+
+    def __init__(self, channels: int, text_dim: int, fusion_dim: int, with_text: bool):
+        super().__init__()
+        self.visual = nn.Conv2d(channels, fusion_dim, 1)
+        # A 1×1 conv on the tiled text vector equals a Linear broadcast over H×W, and is cheaper.
+        self.text = nn.Linear(text_dim, fusion_dim) if with_text else None
+        fused_in = 2 * fusion_dim if with_text else fusion_dim
+        self.fuse = nn.Sequential(
+            nn.Conv2d(fused_in, fusion_dim, 3, padding=1, bias=False),
+            nn.BatchNorm2d(fusion_dim),
+            nn.GELU(),
+        )
+
+    def forward(self, x: torch.Tensor, text: torch.Tensor) -> torch.Tensor:
+        v = self.visual(x)
+        if self.text is not None:
+            t = self.text(text)[:, :, None, None].expand(-1, -1, *v.shape[-2:])
+            v = torch.cat([v, t], dim=1)
+        return self.fuse(v)
+
+
+class GraspHead(nn.Module):
+    """GR-ConvNet decoder: H/4 -> 3 transposed convs -> 4 k=2 heads at H (F=128 at 56 -> 224)."""
+
+    def __init__(self, in_channels: int, dropout: float = 0.1):
+        super().__init__()
+        self.up = nn.Sequential(
+            nn.ConvTranspose2d(in_channels, 64, 4, 2, 1, output_padding=1),
+            nn.BatchNorm2d(64),
+            nn.ReLU(),
+            nn.ConvTranspose2d(64, 32, 4, 2, 2, output_padding=1),
+            nn.BatchNorm2d(32),
+            nn.ReLU(),
+            nn.ConvTranspose2d(32, 32, 9, 1, 4),
+        )
+        self.dropout = nn.Dropout(dropout)
+        self.pos_output = nn.Conv2d(32, 1, 2)
+        self.cos_output = nn.Conv2d(32, 1, 2)
+        self.sin_output = nn.Conv2d(32, 1, 2)
+        self.width_output = nn.Conv2d(32, 1, 2)
+
+    def forward(self, x: torch.Tensor, size: tuple[int, int]) -> GraspMaps:
+        x = self.up(x)
+        maps = [
+            head(self.dropout(x))
+            for head in (self.pos_output, self.cos_output, self.sin_output, self.width_output)
+        ]
+        if maps[0].shape[-2:] != size:  # inputs that are not multiples of 32
+            maps = [F.interpolate(m, size=size, mode="bilinear", align_corners=False) for m in maps]
+        return GraspMaps(*maps)
+
+
+class GraspMamba(nn.Module):
+    """``forward(image (B, C, H, W), text (B, text_dim)) -> GraspMaps``; H, W multiples of 32."""
+
+    def __init__(self, config: GraspMambaConfig | None = None):
+        super().__init__()
+        config = config or GraspMambaConfig()
+        if config.fusion not in FUSION_MODES:
+            raise UnknownNameError("GraspMamba fusion", config.fusion, FUSION_MODES)
+        self.config = config
+        bb = backbone_config(config.backbone)
+        self.backbone = MambaVision(bb, in_chans=config.in_channels, scan_mode=config.scan_mode)
+        last = len(bb.channels) - 1
+        self.fusions = nn.ModuleList(
+            StageFusion(
+                c, config.text_dim, config.fusion_dim, config.fusion == "hierarchical" or i == last
+            )
+            for i, c in enumerate(bb.channels)
+        )
+        self.top_down = nn.ModuleList(
+            nn.Conv2d(config.fusion_dim, config.fusion_dim, 3, padding=1) for _ in bb.channels[1:]
+        )
+        self.head = GraspHead(config.fusion_dim, config.dropout)
+
+    def config_dict(self) -> dict:
+        return asdict(self.config)
+
+    def forward(self, image: torch.Tensor, text: torch.Tensor) -> GraspMaps:
+        features = self.backbone(image)
+        phi = [fusion(x, text) for fusion, x in zip(self.fusions, features, strict=True)]
+        fused = phi[-1]
+        for level in range(len(phi) - 2, -1, -1):
+            up = self.top_down[level](fused)
+            fused = phi[level] + F.interpolate(
+                up, size=phi[level].shape[-2:], mode="bilinear", align_corners=False
+            )
+        return self.head(fused, tuple(image.shape[-2:]))

@@ -1,0 +1,311 @@
+"""Train a grasp model on a Grasp-Anything-layout dataset (CPU or CUDA).
+
+    python -m policies.train --model graspmamba --data DIR --out DIR [--epochs 30 ...]
+
+AdamW on the map losses (smooth-L1; MSE for GG-CNN), the rectangle metric on the validation
+split after every epoch, ``OUT/last.pt`` (with optimiser state, also every ``--save-every``
+batches) and ``OUT/best.pt`` (weights only, by validation accuracy), ``OUT/log.csv`` and
+TensorBoard logs when tensorboard is installed. ``--resume`` continues from ``OUT/last.pt``
+at the batch where it stopped: batch order depends only on (seed, epoch).
+"""
+
+from __future__ import annotations
+
+import csv
+import dataclasses
+import math
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Literal
+
+import torch
+import tyro
+
+from lgrasp_env.exceptions import AssetError
+
+ModelName = Literal["graspmamba", "graspmamba-nofusion", "grconvnet", "ggcnn"]
+LOG_FIELDS = (
+    "epoch",
+    "train_loss",
+    "val_loss",
+    "val_accuracy",
+    "val_samples",
+    "lr",
+    "seconds",
+)
+CHECKPOINT_FORMAT = 1
+
+
+@dataclass(frozen=True)
+class TrainConfig:
+    data: Path
+    """Dataset root in the Grasp-Anything layout (image/, grasp_label_positive/, split/...)."""
+    out: Path
+    """Output folder for checkpoints and logs."""
+    model: ModelName = "graspmamba"
+    """Architecture to train."""
+    backbone: str = "small"
+    """GraspMamba backbone config: small (CPU), T, T2 or S."""
+    fusion_dim: int = 128
+    """GraspMamba fused-map channels F."""
+    faithful: bool = False
+    """Baselines: reproduce LGD's detach of visual features (encoder never trains)."""
+    text_encoder: Literal["minilm", "clip"] = "minilm"
+    """Frozen sentence encoder."""
+    text_encoder_path: Path | None = None
+    """Local weights folder for the text encoder (required for clip)."""
+    train_split: str = "train"
+    """Training split name or .obj stem list."""
+    val_split: str = "test_seen"
+    """Validation split name or .obj stem list."""
+    image_size: int = 224
+    """Network input side (pixels)."""
+    use_depth: bool = False
+    """Add depth as a fourth input channel."""
+    augment: bool = True
+    """Random 90° rotations and zoom on the training split."""
+    epochs: int = 30
+    """Number of epochs."""
+    batch_size: int = 8
+    """Training batch size."""
+    lr: float = 1e-3
+    """AdamW learning rate (cosine-annealed to 1% over the epochs)."""
+    weight_decay: float = 1e-2
+    """AdamW weight decay."""
+    grad_clip: float = 10.0
+    """Gradient-norm clip (0 disables)."""
+    loss: Literal["auto", "smooth_l1", "mse"] = "auto"
+    """Map loss; auto = each model's published loss (MSE for GG-CNN, else smooth-L1)."""
+    max_batches: int | None = None
+    """Cap on training batches per epoch (None: the whole split)."""
+    max_val_samples: int | None = None
+    """Cap on validation samples (None: the whole split)."""
+    decode_width_scale: float = 150.0
+    """Width-map scale used to decode rectangles (faithful 150; 112 matches the targets)."""
+    device: str = "cpu"
+    """torch device, e.g. cpu or cuda."""
+    threads: int = 2
+    """torch CPU threads."""
+    num_workers: int = 0
+    """DataLoader worker processes."""
+    seed: int = 0
+    """Seed for weights, batch order, augmentation and dropout."""
+    save_every: int = 0
+    """Also write last.pt every N training batches (0: once per epoch)."""
+    resume: bool = False
+    """Continue from OUT/last.pt."""
+
+
+def _epoch_order(n: int, seed: int, epoch: int) -> list[int]:
+    generator = torch.Generator().manual_seed(seed * 100_003 + epoch)
+    return torch.randperm(n, generator=generator).tolist()
+
+
+def _model_kwargs(cfg: TrainConfig, text_dim: int) -> dict[str, Any]:
+    in_channels = 4 if cfg.use_depth else 3
+    kwargs: dict[str, Any] = {"in_channels": in_channels, "text_dim": text_dim}
+    if cfg.model.startswith("graspmamba"):
+        kwargs |= {"backbone": cfg.backbone, "fusion_dim": cfg.fusion_dim}
+    else:
+        kwargs |= {"image_size": cfg.image_size, "faithful": cfg.faithful}
+    return kwargs
+
+
+def _jsonable(cfg: TrainConfig) -> dict[str, Any]:
+    return {k: (str(v) if isinstance(v, Path) else v) for k, v in dataclasses.asdict(cfg).items()}
+
+
+def make_checkpoint(
+    cfg: TrainConfig, model: torch.nn.Module, metrics: dict[str, float], epoch: int, step: int
+) -> dict[str, Any]:
+    """The weights-only checkpoint that ``LearnedGraspPolicy.from_checkpoint`` reads."""
+    from policies.models.grasp_decoding import DecodeConfig
+
+    return {
+        "format": CHECKPOINT_FORMAT,
+        "model": cfg.model,
+        "config": model.config_dict(),  # type: ignore[operator]
+        "state_dict": {k: v.detach().cpu() for k, v in model.state_dict().items()},
+        "text_encoder": cfg.text_encoder,
+        "text_encoder_path": None if cfg.text_encoder_path is None else str(cfg.text_encoder_path),
+        "image_size": cfg.image_size,
+        "use_depth": cfg.use_depth,
+        "decode": dataclasses.asdict(DecodeConfig(width_scale=cfg.decode_width_scale)),
+        "metrics": metrics,
+        "epoch": epoch,
+        "step": step,
+        "train_config": _jsonable(cfg),
+    }
+
+
+@torch.no_grad()
+def evaluate(model, loader, encoder, cfg: TrainConfig, loss_kind: str) -> dict[str, float]:
+    """Mean map loss and top-1 rectangle accuracy (IoU > 0.25, angle <= 30°) on ``loader``."""
+    from lgrasp_env.metrics.rectangle_metric import rectangle_match
+    from policies.models.grasp_decoding import DecodeConfig, decode_batch, grasp_to_rectangle
+    from policies.models.losses import grasp_map_loss
+
+    model.eval()
+    decode = DecodeConfig(width_scale=cfg.decode_width_scale)
+    correct, seen, loss_sum = 0, 0, 0.0
+    for batch in loader:
+        image = batch["image"].to(cfg.device)
+        maps = model(image, encoder.encode(batch["instruction"]))
+        target = {k: batch[k].to(cfg.device) for k in ("pos", "cos", "sin", "width")}
+        loss_sum += float(grasp_map_loss(maps, target, loss_kind)["loss"]) * len(image)  # type: ignore[arg-type]
+        for grasps, gts in zip(decode_batch(maps, 1, decode), batch["grasps"], strict=True):
+            ok = bool(grasps) and len(gts) > 0
+            correct += int(ok and rectangle_match(grasp_to_rectangle(grasps[0]), gts.numpy()))
+            seen += 1
+    return {
+        "val_loss": loss_sum / max(seen, 1),
+        "val_accuracy": correct / max(seen, 1),
+        "val_samples": float(seen),
+    }
+
+
+def _better(metrics: dict[str, float], best: dict[str, float] | None) -> bool:
+    if best is None:
+        return True
+    key = (metrics["val_accuracy"], -metrics["val_loss"])
+    return key > (best["val_accuracy"], -best["val_loss"])
+
+
+def _save(obj: dict[str, Any], path: Path) -> None:
+    tmp = path.with_suffix(".tmp")
+    torch.save(obj, tmp)
+    tmp.replace(path)  # a crash mid-write never leaves a torn checkpoint
+
+
+def train(cfg: TrainConfig) -> dict[str, float]:
+    """Run training; returns the best validation metrics."""
+    from torch.utils.data import DataLoader, Subset
+    from tqdm import tqdm
+
+    from policies.data import GraspAnythingDataset, collate_grasp_samples
+    from policies.models import build_model
+    from policies.models.losses import default_loss_kind, grasp_map_loss
+    from policies.text_encoders import build_text_encoder
+
+    torch.set_num_threads(cfg.threads)
+    torch.manual_seed(cfg.seed)
+    cfg.out.mkdir(parents=True, exist_ok=True)
+    last_path, best_path, log_path = cfg.out / "last.pt", cfg.out / "best.pt", cfg.out / "log.csv"
+    loss_kind = default_loss_kind(cfg.model) if cfg.loss == "auto" else cfg.loss
+
+    encoder = build_text_encoder(cfg.text_encoder, cfg.text_encoder_path, cfg.device)
+    model = build_model(cfg.model, **_model_kwargs(cfg, encoder.dim)).to(cfg.device)
+    optimizer = torch.optim.AdamW(model.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)
+    scheduler = torch.optim.lr_scheduler.CosineAnnealingLR(
+        optimizer, T_max=max(cfg.epochs, 1), eta_min=cfg.lr * 0.01
+    )
+    start_epoch, start_step, best = 0, 0, None
+    if cfg.resume:
+        if not last_path.is_file():
+            raise AssetError(f"--resume: no checkpoint to resume from at {last_path}")
+        state = torch.load(last_path, map_location=cfg.device, weights_only=False)
+        if state["model"] != cfg.model:
+            raise ValueError(f"--resume: {last_path} holds a {state['model']!r}, not {cfg.model!r}")
+        model.load_state_dict(state["state_dict"])
+        optimizer.load_state_dict(state["optimizer"])
+        scheduler.load_state_dict(state["scheduler"])
+        start_epoch, start_step, best = state["epoch"], state["step"], state.get("best")
+        torch.set_rng_state(state["torch_rng"])
+
+    train_set = GraspAnythingDataset(
+        cfg.data, cfg.train_split, cfg.image_size, cfg.augment, cfg.use_depth, cfg.seed
+    )
+    val_set = GraspAnythingDataset(cfg.data, cfg.val_split, cfg.image_size, False, cfg.use_depth)
+    if cfg.max_val_samples is not None:
+        val_set = Subset(val_set, range(min(cfg.max_val_samples, len(val_set))))  # type: ignore[assignment]
+    val_loader = DataLoader(
+        val_set, cfg.batch_size, collate_fn=collate_grasp_samples, num_workers=cfg.num_workers
+    )
+    batches = math.ceil(len(train_set) / cfg.batch_size)
+    if cfg.max_batches is not None:
+        batches = min(batches, cfg.max_batches)
+    writer = _tensorboard(cfg.out)
+
+    def save_last(epoch: int, step: int) -> None:
+        ckpt = make_checkpoint(cfg, model, best or {}, epoch, step)
+        ckpt |= {
+            "optimizer": optimizer.state_dict(),
+            "scheduler": scheduler.state_dict(),
+            "best": best,
+            "torch_rng": torch.get_rng_state(),
+        }
+        _save(ckpt, last_path)
+
+    for epoch in range(start_epoch, cfg.epochs):
+        started = time.perf_counter()
+        train_set.set_epoch(epoch)
+        order = _epoch_order(len(train_set), cfg.seed, epoch)[: batches * cfg.batch_size]
+        skip = start_step if epoch == start_epoch else 0
+        loader = DataLoader(
+            Subset(train_set, order[skip * cfg.batch_size :]),
+            cfg.batch_size,
+            collate_fn=collate_grasp_samples,
+            num_workers=cfg.num_workers,
+        )
+        model.train()
+        total, count = 0.0, 0
+        bar = tqdm(loader, desc=f"epoch {epoch + 1}/{cfg.epochs}", initial=skip, total=batches)
+        for step, batch in enumerate(bar, start=skip + 1):
+            image = batch["image"].to(cfg.device)
+            text = encoder.encode(batch["instruction"])
+            target = {k: batch[k].to(cfg.device) for k in ("pos", "cos", "sin", "width")}
+            loss = grasp_map_loss(model(image, text), target, loss_kind)["loss"]  # type: ignore[arg-type]
+            optimizer.zero_grad(set_to_none=True)
+            loss.backward()
+            if cfg.grad_clip > 0:
+                torch.nn.utils.clip_grad_norm_(model.parameters(), cfg.grad_clip)
+            optimizer.step()
+            total, count = total + float(loss), count + 1
+            bar.set_postfix(loss=f"{total / count:.4f}")
+            if cfg.save_every and step % cfg.save_every == 0 and step < batches:
+                save_last(epoch, step)
+        scheduler.step()
+        metrics = {"train_loss": total / max(count, 1)}
+        metrics |= evaluate(model, val_loader, encoder, cfg, loss_kind)
+        metrics |= {"lr": optimizer.param_groups[0]["lr"], "seconds": time.perf_counter() - started}
+        if _better(metrics, best):
+            best = {**metrics, "epoch": float(epoch + 1)}
+            _save(make_checkpoint(cfg, model, best, epoch + 1, 0), best_path)
+        save_last(epoch + 1, 0)
+        _log(log_path, {"epoch": epoch + 1, **metrics})
+        if writer is not None:
+            for key, value in metrics.items():
+                writer.add_scalar(key, value, epoch + 1)
+        tqdm.write(
+            f"epoch {epoch + 1}: train {metrics['train_loss']:.4f} val {metrics['val_loss']:.4f} "
+            f"acc {metrics['val_accuracy']:.3f} ({int(metrics['val_samples'])} samples)"
+        )
+    if writer is not None:
+        writer.close()
+    return best or {}
+
+
+def _log(path: Path, row: dict[str, float]) -> None:
+    new = not path.exists()
+    with open(path, "a", newline="") as f:
+        writer = csv.DictWriter(f, fieldnames=LOG_FIELDS, extrasaction="ignore")
+        if new:
+            writer.writeheader()
+        writer.writerow(row)
+
+
+def _tensorboard(out: Path):
+    try:
+        from torch.utils.tensorboard import SummaryWriter
+    except ImportError:  # tensorboard is optional
+        return None
+    return SummaryWriter(str(out / "tensorboard"))
+
+
+def main() -> None:
+    train(tyro.cli(TrainConfig))
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,125 @@
+"""Grasp models: registry, output shapes, text conditioning, the detach flag, losses fall."""
+
+from __future__ import annotations
+
+import pytest
+import torch
+
+from lgrasp_env.exceptions import UnknownNameError
+from policies.models import MODEL_NAMES, GraspMaps, build_model
+from policies.models.losses import default_loss_kind, grasp_map_loss
+
+TEXT_DIM = 24
+
+
+def _small(name: str, size: int = 64, **extra) -> torch.nn.Module:
+    kwargs = {"text_dim": TEXT_DIM, **extra}
+    if name in ("grconvnet", "ggcnn"):
+        kwargs["image_size"] = size
+    return build_model(name, **kwargs)
+
+
+@pytest.mark.parametrize("name", MODEL_NAMES)
+def test_output_maps_at_input_resolution(name):
+    torch.manual_seed(0)
+    model = build_model(name, text_dim=TEXT_DIM).eval()
+    with torch.no_grad():
+        maps = model(torch.randn(2, 3, 224, 224), torch.randn(2, TEXT_DIM))
+    assert isinstance(maps, GraspMaps)
+    assert [tuple(m.shape) for m in maps] == [(2, 1, 224, 224)] * 4
+    assert all(torch.isfinite(m).all() for m in maps)
+
+
+def test_graspmamba_other_sizes_and_depth():
+    model = build_model("graspmamba", text_dim=TEXT_DIM, in_channels=4).eval()
+    with torch.no_grad():
+        maps = model(torch.randn(1, 4, 320, 320), torch.randn(1, TEXT_DIM))
+    assert tuple(maps.pos.shape) == (1, 1, 320, 320)
+
+
+def test_fusion_modes():
+    hier = build_model("graspmamba")
+    last = build_model("graspmamba-nofusion")
+    assert hier.config.fusion == "hierarchical" and last.config.fusion == "last"
+    assert all(f.text is not None for f in hier.fusions)
+    assert [f.text is not None for f in last.fusions] == [False, False, False, True]
+    with pytest.raises(ValueError, match="fixes fusion='last'"):
+        build_model("graspmamba-nofusion", fusion="hierarchical")
+
+
+@pytest.mark.parametrize("name", MODEL_NAMES)
+def test_text_changes_the_prediction(name):
+    torch.manual_seed(0)
+    model = _small(name).eval()
+    image = torch.randn(1, 3, 64, 64)
+    with torch.no_grad():
+        a = model(image, torch.randn(1, TEXT_DIM))
+        b = model(image, torch.randn(1, TEXT_DIM))
+    assert (a.pos - b.pos).abs().max() > 1e-6
+
+
+@pytest.mark.parametrize("name", ["grconvnet", "ggcnn"])
+def test_faithful_flag_reproduces_the_detach(name):
+    grads = {}
+    for faithful in (False, True):
+        torch.manual_seed(0)
+        model = _small(name, faithful=faithful)
+        maps = model(torch.randn(2, 3, 64, 64), torch.randn(2, TEXT_DIM))
+        sum(m.square().mean() for m in maps).backward()
+        grads[faithful] = model.conv1.weight.grad
+    assert grads[False].abs().max() > 0
+    assert grads[True] is None  # LGD's detach: the visual encoder never learns
+
+
+def _target(size: int) -> dict[str, torch.Tensor]:
+    g = torch.Generator().manual_seed(1)
+    pos = torch.zeros(2, 1, size, size)
+    pos[:, :, 20:30, 25:40] = 1.0
+    angle = torch.rand(2, 1, size, size, generator=g) * pos
+    return {
+        "pos": pos,
+        "cos": torch.cos(2 * angle),
+        "sin": torch.sin(2 * angle),
+        "width": 0.4 * pos,
+    }
+
+
+@pytest.mark.parametrize("name", MODEL_NAMES)
+def test_a_few_steps_lower_the_loss(name):
+    torch.manual_seed(0)
+    model = _small(name)
+    image, text, target = torch.randn(2, 3, 64, 64), torch.randn(2, TEXT_DIM), _target(64)
+    optimizer = torch.optim.AdamW(model.parameters(), lr=1e-3)
+    kind = default_loss_kind(name)
+    losses = []
+    for _ in range(6):
+        loss = grasp_map_loss(model(image, text), target, kind)["loss"]
+        optimizer.zero_grad()
+        loss.backward()
+        optimizer.step()
+        losses.append(float(loss))
+    model.eval()
+    with torch.no_grad():
+        final = float(grasp_map_loss(model(image, text), target, kind)["loss"])
+    assert final < 0.8 * losses[0], (losses, final)
+
+
+def test_loss_terms():
+    target = _target(8)
+    zero = GraspMaps(*(torch.zeros(2, 1, 8, 8) for _ in range(4)))
+    out = grasp_map_loss(zero, target, "mse")
+    torch.testing.assert_close(out["pos"], target["pos"].square().mean())
+    torch.testing.assert_close(out["loss"], sum(out[k] for k in ("pos", "cos", "sin", "width")))
+    # Smooth-L1 is quadratic below 1: 0.5 x^2 for |x| < 1.
+    sl1 = grasp_map_loss(zero, target, "smooth_l1")
+    torch.testing.assert_close(sl1["width"], (0.5 * target["width"].square()).mean())
+    assert default_loss_kind("ggcnn") == "mse" and default_loss_kind("graspmamba") == "smooth_l1"
+    with pytest.raises(UnknownNameError, match="Valid choices: mse, smooth_l1"):
+        grasp_map_loss(zero, target, "l2")  # type: ignore[arg-type]
+
+
+def test_registry_errors():
+    with pytest.raises(UnknownNameError, match="Did you mean 'grconvnet'"):
+        build_model("grconvnet3")
+    with pytest.raises(TypeError, match="unknown config field.*'depthh'.*valid fields"):
+        build_model("ggcnn", depthh=1)

@@ -130,9 +130,10 @@ class EpisodeRunner:
             t0 = time.perf_counter()
             action = policy.act(obs)
             timings["policy_s"] = time.perf_counter() - t0
+            # Inside the try: an action that is not numeric at all is the policy's bug too.
+            record["action"] = to_jsonable(np.asarray(action, dtype=np.float64).reshape(-1))
         except Exception:  # noqa: BLE001  (a policy bug is that policy's result)
             return self._failed(record, POLICY_ERROR, traceback.format_exc(), timings, start)
-        record["action"] = to_jsonable(np.asarray(action, dtype=np.float64).reshape(-1))
 
         try:
             _, _, _, _, step_info = env.step(action)

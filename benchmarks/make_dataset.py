@@ -50,7 +50,8 @@ class MakeDatasetArgs:
     backend: Literal["process", "ray"] = "process"
     """Local spawn-process pool, or Ray (``ray.init(num_cpus=workers)`` or ``--ray-address``)."""
     ray_address: str | None = None
-    """Address of a running Ray cluster; local Ray when unset."""
+    """Address of a running Ray cluster (``--out`` must then be on storage every node shares,
+    with the project importable there); local Ray when unset."""
     object_set: str = "primitives"
     """Object set the envs draw from: ``primitives`` or ``scanned``."""
     single_fraction: float = 0.3
@@ -136,6 +137,12 @@ def make_dataset(args: MakeDatasetArgs) -> dict[str, Any]:
             f"workers, samples, shard_size must be >= 1: {args.workers}, "
             f"{args.samples}, {args.shard_size}"
         )
+    fractions = (args.single_fraction, args.test_seen_fraction, args.test_unseen_fraction)
+    if min(fractions) < 0 or args.single_fraction > 1 or sum(fractions[1:]) > 1:
+        raise ValueError(
+            "fractions must lie in [0, 1] with test_seen + test_unseen <= 1, got single "
+            f"{fractions[0]}, test_seen {fractions[1]}, test_unseen {fractions[2]}"
+        )
     args.out.mkdir(parents=True, exist_ok=True)
     _check_config(args)
     records = read_manifest(args.out, repair=True)
@@ -165,6 +172,7 @@ def make_dataset(args: MakeDatasetArgs) -> dict[str, Any]:
                     records.append(record)
                     committed, new_scenes = committed + 1, new_scenes + 1
                     total += len(record["samples"])
+                    bar.total = max(bar.total, total)  # the last scene may overshoot
                     bar.update(len(record["samples"]))
                     bar.set_postfix(scenes=committed)
                     stop = total >= args.samples or new_scenes == args.max_scenes

@@ -2,7 +2,7 @@
 
     python -m benchmarks.model_speed [--runs 50 --threads 2]
 
-Batch 1, no gradient (so GraspMamba's scan runs sequentially), after warm-up runs; the text
+Batch 1, no gradient (so GraspMamba's scan runs sequentially), after warm-up rounds; the text
 embedding is precomputed, as the policies cache it per instruction. GraspMamba-T runs at
 224², 320² and 448² to show how its cost grows with the number of tokens. Prints a
 Markdown table.
@@ -45,23 +45,9 @@ def _rows(cfg: SpeedConfig) -> list[tuple[str, str, dict, int]]:
     return rows
 
 
-def time_model(model, size: int, cfg: SpeedConfig) -> float:
-    """Median wall-clock seconds of one batch-1 forward pass at ``size``²."""
-    import torch
-
-    image = torch.randn(1, 3, size, size)
-    text = torch.randn(1, cfg.text_dim)
-    times = []
-    with torch.no_grad():
-        for i in range(cfg.warmup + cfg.runs):
-            start = time.perf_counter()
-            model(image, text)
-            if i >= cfg.warmup:
-                times.append(time.perf_counter() - start)
-    return statistics.median(times)
-
-
 def run(cfg: SpeedConfig) -> list[dict]:
+    """Time every row; runs are interleaved round-robin across rows, so a load change on a
+    shared machine hits all models alike and the ratios stay fair."""
     import torch
     from tqdm import tqdm
 
@@ -69,19 +55,31 @@ def run(cfg: SpeedConfig) -> list[dict]:
 
     torch.set_num_threads(cfg.threads)
     torch.manual_seed(0)
-    results = []
-    for label, name, kwargs, size in tqdm(_rows(cfg), desc="models"):
-        model = build_model(name, text_dim=cfg.text_dim, **kwargs).eval()
-        params = sum(p.numel() for p in model.parameters())
-        results.append(
-            {
-                "model": label,
-                "size": size,
-                "params": params,
-                "seconds": time_model(model, size, cfg),
-            }
-        )
-    return results
+    rows = _rows(cfg)
+    models: dict[tuple[str, str], torch.nn.Module] = {}
+    for _, name, kwargs, _ in rows:
+        key = (name, repr(sorted(kwargs.items())))
+        if key not in models:
+            models[key] = build_model(name, text_dim=cfg.text_dim, **kwargs).eval()
+    inputs = [(torch.randn(1, 3, size, size), torch.randn(1, cfg.text_dim)) for *_, size in rows]
+    nets = [models[(name, repr(sorted(kwargs.items())))] for _, name, kwargs, _ in rows]
+    times: list[list[float]] = [[] for _ in rows]
+    with torch.no_grad():
+        for i in tqdm(range(cfg.warmup + cfg.runs), desc="rounds"):
+            for j, (net, (image, text)) in enumerate(zip(nets, inputs, strict=True)):
+                start = time.perf_counter()
+                net(image, text)
+                if i >= cfg.warmup:
+                    times[j].append(time.perf_counter() - start)
+    return [
+        {
+            "model": label,
+            "size": size,
+            "params": sum(p.numel() for p in net.parameters()),
+            "seconds": statistics.median(t),
+        }
+        for (label, _, _, size), net, t in zip(rows, nets, times, strict=True)
+    ]
 
 
 def markdown_table(results: list[dict], threads: int) -> str:

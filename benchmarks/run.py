@@ -58,6 +58,9 @@ class RunConfig:
     videos: int = 0
     """Save an annotated snapshot (instruction + predicted rectangle) of the first N episodes
     of each cell under OUT/videos/."""
+    verify: int = 4
+    """After the run, re-run this many finished episodes in fresh envs and check that they
+    match their records (evidence of no dependence on episode history; 0: skip)."""
     quiet: bool = False
     """No progress bar."""
 
@@ -129,6 +132,7 @@ def run(config: RunConfig) -> Path:
 
     from benchmarks.parallel import run_tasks
     from benchmarks.report import plot_success, summary_markdown, write_csv
+    from benchmarks.reproducibility_check import pick_tasks, replay, summary_lines
     from benchmarks.results_store import ResultsStore
     from benchmarks.run_header import build_header
     from lgrasp_env.objects.object_set import OBJECT_SPLITS
@@ -169,6 +173,7 @@ def run(config: RunConfig) -> Path:
         started_utc=time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
     )
 
+    specs = {label: absolute_spec(label) for label in labels}
     start = time.perf_counter()
     try:
         progress = tqdm(
@@ -179,7 +184,6 @@ def run(config: RunConfig) -> Path:
             unit="ep",
             dynamic_ncols=True,
         )
-        specs = {label: absolute_spec(label) for label in labels}
         for record in run_tasks(
             todo,
             config.workers,
@@ -197,9 +201,12 @@ def run(config: RunConfig) -> Path:
 
     wanted = {t.key for t in tasks}
     records = [r for r in store.records() if _key(r) in wanted]
+    by_key = {_key(r): r for r in records}
+    verified = replay(pick_tasks(tasks, config.verify), by_key, specs)
     header.update(
         wall_s=wall_s,
         episodes_run=len(todo),
+        reproducibility=verified,
         finished_utc=time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
     )
     (out / "run.json").write_text(json.dumps(header, indent=2, default=str) + "\n")
@@ -212,7 +219,8 @@ def run(config: RunConfig) -> Path:
     notes = [
         f"git {commit}{' (dirty)' if header['git'].get('dirty') else ''}, "
         f"objects sha256 {_manifest_digest(header)}, {config.workers} worker(s) "
-        f"({config.backend}), wall time {wall_s:.0f} s for {len(todo)} new episodes"
+        f"({config.backend}), wall time {wall_s:.0f} s for {len(todo)} new episodes",
+        *summary_lines(verified),
     ]
     summary = summary_markdown(records, labels, list(config.envs), title, notes)
     (out / "summary.md").write_text(summary)

@@ -50,7 +50,7 @@ def draw_sample(data: Path, stem: str, tile: int, text_height: int):
     canvas = Image.new("RGB", (tile, image.size[1] + text_height), (255, 255, 255))
     canvas.paste(image, (0, 0))
     draw = ImageDraw.Draw(canvas)
-    width = max(1, tile // 160)
+    width = max(1, round(tile / 150))
     for corners in np.asarray(rectangle_to_polygon(sample.rectangles)).reshape(-1, 4, 2):
         p = [tuple(c) for c in corners * scale]
         draw.line([p[0], p[1]], fill=OPENING_COLOUR, width=width)
@@ -77,7 +77,7 @@ def show_dataset(args: ShowDatasetArgs) -> Path:
         stems = [stems[i] for i in sorted(picks)]
     else:
         stems = stems[:count]
-    text_height = max(10, args.tile // 24) * 3 + 8
+    text_height = max(10, args.tile // 24) * 4 + 8
     tiles = [draw_sample(args.data, stem, args.tile, text_height) for stem in stems]
     cols = min(args.cols, len(tiles))
     rows = -(-len(tiles) // cols)

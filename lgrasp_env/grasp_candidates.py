@@ -16,7 +16,7 @@ from lgrasp_env.robots import robotiq_2f85_constants as f85
 from lgrasp_env.scene.scene_builder import CompiledScene, ObjectInstance
 
 MAX_AXIS_TILT = 0.26  # |z| of the closing axis: about 15° from horizontal for a top-down pick
-FINGER_THICKNESS = 0.012  # finger footprint along the closing axis (m)
+FINGER_THICKNESS = 0.024  # finger (pad + follower link) footprint along the closing axis (m)
 FINGER_CLEARANCE = 0.008  # free space wanted beyond the opening margin (m)
 PALM_RADIUS = 0.045  # the 2F-85 body seen from above (m)
 PALM_ABOVE_TCP = 0.11  # height of the palm's lower face above the TCP (m)
@@ -56,8 +56,8 @@ def fingers_clear(
     half_open = min(lifted.opening + opening_margin, f85.MAX_OPENING) / 2
     top = 1.0
     for side in (-1.0, 1.0):
-        for along in (half_open + FINGER_CLEARANCE / 2, half_open + FINGER_THICKNESS):
-            for offset in (-0.011, 0.0, 0.011):
+        for along in half_open + np.linspace(FINGER_CLEARANCE / 2, FINGER_THICKNESS, 4):
+            for offset in (-0.013, 0.0, 0.013):
                 xy = (centre + side * along * closing + offset * across)[:2]
                 height, body = _ray_hit_height(model, data, xy, top)
                 # The table (world body) is kept clear by the IK limit and MIN_TCP_HEIGHT.

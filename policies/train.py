@@ -178,8 +178,9 @@ def _save(obj: dict[str, Any], path: Path) -> None:
     tmp.replace(path)  # a crash mid-write never leaves a torn checkpoint
 
 
-def train(cfg: TrainConfig) -> dict[str, float]:
-    """Run training; returns the best validation metrics."""
+def train(cfg: TrainConfig, text_encoder: Any = None) -> dict[str, float]:
+    """Run training; returns the best validation metrics. ``text_encoder`` (optional) replaces
+    the one ``cfg`` names, e.g. to share a loaded encoder between runs."""
     from torch.utils.data import DataLoader, Subset
     from tqdm import tqdm
 
@@ -194,7 +195,9 @@ def train(cfg: TrainConfig) -> dict[str, float]:
     last_path, best_path, log_path = cfg.out / "last.pt", cfg.out / "best.pt", cfg.out / "log.csv"
     loss_kind = default_loss_kind(cfg.model) if cfg.loss == "auto" else cfg.loss
 
-    encoder = build_text_encoder(cfg.text_encoder, cfg.text_encoder_path, cfg.device)
+    encoder = text_encoder or build_text_encoder(
+        cfg.text_encoder, cfg.text_encoder_path, cfg.device
+    )
     model = build_model(cfg.model, **_model_kwargs(cfg, encoder.dim)).to(cfg.device)
     optimizer = torch.optim.AdamW(model.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)
     scheduler = torch.optim.lr_scheduler.CosineAnnealingLR(
@@ -219,8 +222,14 @@ def train(cfg: TrainConfig) -> dict[str, float]:
     val_set = GraspAnythingDataset(cfg.data, cfg.val_split, cfg.image_size, False, cfg.use_depth)
     if cfg.max_val_samples is not None:
         val_set = Subset(val_set, range(min(cfg.max_val_samples, len(val_set))))  # type: ignore[assignment]
+    # Loaders get their own generators: drawing from the global one would shift dropout
+    # masks after a resume.
     val_loader = DataLoader(
-        val_set, cfg.batch_size, collate_fn=collate_grasp_samples, num_workers=cfg.num_workers
+        val_set,
+        cfg.batch_size,
+        collate_fn=collate_grasp_samples,
+        num_workers=cfg.num_workers,
+        generator=torch.Generator().manual_seed(cfg.seed),
     )
     batches = math.ceil(len(train_set) / cfg.batch_size)
     if cfg.max_batches is not None:
@@ -247,6 +256,7 @@ def train(cfg: TrainConfig) -> dict[str, float]:
             cfg.batch_size,
             collate_fn=collate_grasp_samples,
             num_workers=cfg.num_workers,
+            generator=torch.Generator().manual_seed(cfg.seed + epoch),
         )
         model.train()
         total, count = 0.0, 0
@@ -261,7 +271,7 @@ def train(cfg: TrainConfig) -> dict[str, float]:
             if cfg.grad_clip > 0:
                 torch.nn.utils.clip_grad_norm_(model.parameters(), cfg.grad_clip)
             optimizer.step()
-            total, count = total + float(loss), count + 1
+            total, count = total + loss.item(), count + 1
             bar.set_postfix(loss=f"{total / count:.4f}")
             if cfg.save_every and step % cfg.save_every == 0 and step < batches:
                 save_last(epoch, step)

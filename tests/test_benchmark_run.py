@@ -68,7 +68,7 @@ def _subprocess_env() -> dict[str, str]:
 def _cli_args(out: Path, policies: tuple[str, ...]) -> list[str]:
     return [
         "--policies", *policies, "--envs", *ENVS, "--episodes", str(EPISODES),
-        "--seed", str(SEED), "--out", str(out), "--quiet",
+        "--seed", str(SEED), "--out", str(out), "--quiet", "--verify", "0",
     ]  # fmt: skip
 
 
@@ -96,7 +96,7 @@ def reference(
     """An uninterrupted serial run in this process."""
     out = tmp_path_factory.mktemp("reference")
     run(RunConfig(policies=policies_under_test, envs=ENVS, episodes=EPISODES, seed=SEED, out=out,
-                  quiet=True))  # fmt: skip
+                  verify=1, quiet=True))  # fmt: skip
     return out
 
 
@@ -153,6 +153,9 @@ def test_reference_run_records_and_report(reference: Path, policies_under_test: 
     assert len(header["object_manifest"]["primitives/all"]["sha256"]) == 64
     assert header["versions"]["mujoco"] and "commit" in header["git"]
     assert header["config"]["policies"] == list(policies_under_test)
+    # The last episode, re-run in a fresh env, reproduced its record.
+    assert [r["identical"] for r in header["reproducibility"]] == [True]
+    assert "Reproducibility check: 1 of 1 episodes" in summary
     csv_lines = (reference / "episodes.csv").read_text().splitlines()
     assert len(csv_lines) == len(records) + 1
     assert (reference / "success.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
@@ -192,7 +195,7 @@ def test_two_workers_match_serial(
 ) -> None:
     out = tmp_path / "workers2"
     run(RunConfig(policies=policies_under_test, envs=ENVS, episodes=EPISODES, seed=SEED, out=out,
-                  workers=2, quiet=True))  # fmt: skip
+                  workers=2, verify=0, quiet=True))  # fmt: skip
     assert _outcomes(out / "episodes.jsonl") == _outcomes(reference / "episodes.jsonl")
 
 
@@ -202,7 +205,7 @@ def test_ray_matches_serial(reference: Path, policies_under_test: tuple, tmp_pat
     pytest.importorskip("ray")
     out = tmp_path / "ray"
     run(RunConfig(policies=policies_under_test, envs=ENVS, episodes=EPISODES, seed=SEED, out=out,
-                  workers=2, backend="ray", quiet=True))  # fmt: skip
+                  workers=2, backend="ray", verify=0, quiet=True))  # fmt: skip
     assert _outcomes(out / "episodes.jsonl") == _outcomes(reference / "episodes.jsonl")
 
 
@@ -220,7 +223,7 @@ def test_policy_server_matches_in_process(reference: Path, tmp_path: Path) -> No
         address = line.strip().rsplit(" ", 1)[-1]
         assert address.startswith("tcp://127.0.0.1:"), line
         out = run(RunConfig(policies=(address,), envs=ENVS, episodes=EPISODES, seed=SEED,
-                            out=tmp_path / "remote", quiet=True))  # fmt: skip
+                            out=tmp_path / "remote", verify=0, quiet=True))  # fmt: skip
     finally:
         server.send_signal(signal.SIGINT)
         server.wait(timeout=10)

@@ -12,6 +12,15 @@ from policies.models.losses import default_loss_kind, grasp_map_loss
 TEXT_DIM = 24
 
 
+@pytest.fixture(autouse=True, scope="module")
+def _one_thread():
+    # The test machine is shared; one thread avoids oneDNN spin-waits under contention.
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(threads)
+
+
 def _small(name: str, size: int = 64, **extra) -> torch.nn.Module:
     kwargs = {"text_dim": TEXT_DIM, **extra}
     if name in ("grconvnet", "ggcnn"):
@@ -97,7 +106,7 @@ def test_a_few_steps_lower_the_loss(name):
         optimizer.zero_grad()
         loss.backward()
         optimizer.step()
-        losses.append(float(loss))
+        losses.append(loss.item())
     model.eval()
     with torch.no_grad():
         final = float(grasp_map_loss(model(image, text), target, kind)["loss"])

@@ -99,3 +99,22 @@ def test_compare_runs_ignores_timings_and_reports_differences(tmp_path: Path) ->
     assert problems == [
         "('LangGrasp-Single-v0', 'primitives', 'all', 'oracle', 1): differs in failure_reason, success"
     ]
+
+
+def test_reproducibility_check_picks_latest_of_each_stretch() -> None:
+    from benchmarks.episode_runner import EpisodeTask
+    from benchmarks.reproducibility_check import differing_fields, pick_tasks, summary_lines
+
+    tasks = [
+        EpisodeTask("LangGrasp-Single-v0", "primitives", "all", "oracle", s) for s in range(10)
+    ]
+    assert [t.seed for t in pick_tasks(tasks, 2)] == [4, 9]
+    assert [t.seed for t in pick_tasks(tasks, 1)] == [9]
+    assert len(pick_tasks(tasks, 50)) == 10 and pick_tasks(tasks, 0) == []
+    a = make_record("LangGrasp-Single-v0", "oracle", 1)
+    b = {**a, "timings": {"policy_s": 99.0}, "success": False}
+    assert differing_fields(a, b) == ["success"]
+    lines = summary_lines(
+        [{"episode": list(tasks[9].key), "identical": False, "differing_fields": ["success"]}]
+    )
+    assert lines[0].startswith("**Warning: not reproducible.** 1 of 1 episodes")

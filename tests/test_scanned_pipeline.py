@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import time
 import zlib
 from pathlib import Path
@@ -12,7 +13,11 @@ import pytest
 from lgrasp_env.exceptions import AssetError, UnknownNameError
 from lgrasp_env.objects.object_set import ObjectSet
 from lgrasp_env.objects.scanned import convex_decomposition
-from lgrasp_env.objects.scanned.antipodal_sampler import AntipodalConfig, sample_antipodal_grasps
+from lgrasp_env.objects.scanned.antipodal_sampler import (
+    AntipodalConfig,
+    fingertip_depth,
+    sample_antipodal_grasps,
+)
 from lgrasp_env.objects.scanned.asset_cache import AssetCache
 from lgrasp_env.objects.scanned.object_builder import BuildConfig, build_object
 from lgrasp_env.objects.scanned.object_meta import read_object_meta
@@ -127,7 +132,7 @@ def test_box_labels_match_analytic_antipodal_grasps(built):
             assert abs(label.center[k]) < 1e-6  # midway between the faces
             assert abs((rotation @ axis)[2]) < 1e-6  # horizontal in that resting pose
             center_z = (rotation @ np.asarray(label.center))[2] + pose.height
-            assert center_z >= 0.03  # fingertips clear the table
+            assert center_z >= fingertip_depth(label.opening) + 0.004  # fingertips clear the table
 
 
 def test_sampler_never_exceeds_the_stroke_and_respects_the_palm():
@@ -181,6 +186,24 @@ def test_corrupt_obj_is_named_and_leaves_no_cache_entry(tmp_path):
     cache = AssetCache(tmp_path / "cache")
     with pytest.raises(AssetError, match=r"broken/textured\.obj"):
         build_object(folder, CONFIG, cache)
+    _assert_no_cache_entry(cache)
+
+
+def test_orphaned_temporary_folders_are_removed(built, tmp_path):
+    folder = built[0]
+    cache = AssetCache(tmp_path / "cache")
+    orphan = cache.root / ".tmp-999999999-test_box-abc"  # no such process
+    orphan.mkdir(parents=True)
+    (orphan / "hull_0.obj").write_text("v 0 0 0\n")
+    with pytest.raises(AssetError):
+        build_object(
+            folder,
+            BuildConfig(
+                poses=dataclasses.replace(CONFIG.poses, min_probability=2.0),
+                max_settle_tilt_deg=-1.0,
+            ),
+            cache,
+        )
     _assert_no_cache_entry(cache)
 
 

@@ -16,6 +16,15 @@ from policies.models.selective_scan import (
 )
 
 
+@pytest.fixture(autouse=True, scope="module")
+def _one_thread():
+    # The test machine is shared; one thread avoids oneDNN spin-waits under contention.
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(threads)
+
+
 def _inputs(b=2, d=6, length=37, n=4, requires_grad=False, dtype=torch.float32, seed=0):
     g = torch.Generator().manual_seed(seed)
 

@@ -204,16 +204,20 @@ class GraspExecutor:
                 f"grasp IK error {grasp_pos_err * 1000:.1f} mm, {grasp_ang_err:.1f}°",
             )
 
-        phases: list[tuple[str, Callable[[], bool]]] = [
-            ("transit", lambda: self._joint_move(via_qpos[:7], open_ctrl, "transit")
-             and self._joint_move(q_pre[:7], open_ctrl, "transit")),
-            ("descend", lambda: self._cartesian_move(pregrasp, grasp_pose, open_ctrl, "descend")),
-        ]
-        for name, run in phases:
-            if not run():
-                return self._fail(name, "physics_error", "simulation became unstable")
-            if on_phase_end is not None:
-                on_phase_end(name)
+        if not (
+            self._joint_move(via_qpos[:7], open_ctrl, "transit")
+            and self._joint_move(q_pre[:7], open_ctrl, "transit")
+        ):
+            return self._fail("transit", "physics_error", "simulation became unstable")
+        # Let the servos catch up before descending: a lagging wrist would sweep the
+        # fingers sideways into the object.
+        self._settle(pregrasp, open_ctrl)
+        if on_phase_end is not None:
+            on_phase_end("transit")
+        if not self._cartesian_move(pregrasp, grasp_pose, open_ctrl, "descend"):
+            return self._fail("descend", "physics_error", "simulation became unstable")
+        if on_phase_end is not None:
+            on_phase_end("descend")
         self._result.reach_error = self._settle(grasp_pose, open_ctrl)
         if self._result.reach_error[0] > tol_pos or self._result.reach_error[1] > tol_ang:
             # The command got there but the arm did not: something is in the way.

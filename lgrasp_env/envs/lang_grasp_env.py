@@ -15,7 +15,7 @@ from lgrasp_env.control.executor_config import ExecutorConfig
 from lgrasp_env.envs import episode_builder as episodes
 from lgrasp_env.envs.grasp_verdict import Verdict, finite_state, judge, pad_contacts
 from lgrasp_env.envs.randomization import NominalAppearance, RandomizationConfig, apply_randomization
-from lgrasp_env.exceptions import InvalidActionError, UnknownNameError
+from lgrasp_env.exceptions import SceneError, UnknownNameError
 from lgrasp_env.grasp import Grasp, GraspPose
 from lgrasp_env.grasp_candidates import GraspCandidate, scene_candidates
 from lgrasp_env.grasp_projection import LiftedGrasp, lift_rectangle
@@ -134,21 +134,28 @@ class LangGraspEnv(gym.Env):
         start = time.perf_counter()
         low, high = self.num_objects
         count = int(rng.integers(low, high + 1))
-        if self.scene_kind == "single":
-            graspable = [o for o in self.object_pool if o.graspable]
-            objects = (graspable[int(rng.integers(len(graspable)))],)
-        else:
-            objects = episodes.choose_objects(self.object_pool, count, rng)
         model = self.builder.model
         if self.data is None:
             self.data = mujoco.MjData(model)
             self._nominal = NominalAppearance.read(model)
-        self.scene = self.builder.activate(objects, self.data)
         self.randomization_draw = apply_randomization(model, self._nominal, self.randomization, rng)
         touching = 0.0 if self.scene_kind == "single" else 0.5
-        self.placements, settle_report = episodes.build_layout(
-            model, self.data, self.scene, self.arena, rng, touching
-        )
+        while True:
+            if self.scene_kind == "single":
+                graspable = [o for o in self.object_pool if o.graspable]
+                objects = (graspable[int(rng.integers(len(graspable)))],)
+            else:
+                objects = episodes.choose_objects(self.object_pool, count, rng)
+            self.scene = self.builder.activate(objects, self.data)
+            try:
+                self.placements, settle_report = episodes.build_layout(
+                    model, self.data, self.scene, self.arena, rng, touching
+                )
+                break
+            except SceneError:
+                if count <= low:
+                    raise
+                count -= 1  # this draw does not fit: try a smaller scene, same generator
         self._timings["reset_physics_steps"] = settle_report.steps
         # Render once without an instruction to find targets whose grasps are executable.
         self.instruction = None
@@ -242,8 +249,9 @@ class LangGraspEnv(gym.Env):
             from lgrasp_env.robots import kinova_gen3_constants as gen3
 
             seed = np.zeros(self.builder.robot_model.nq)
-            seed[:7] = gen3.OBSERVE_QPOS  # the via pose in the observe pose's IK branch
+            seed[:7] = gen3.HOME_QPOS
             cx, cy = self.arena.workspace_center
+            # Above the workspace centre, in the IK branch of the observe pose.
             target = top_down_pose(np.array([cx, cy, 0.3]), np.array([0.0, 1.0, 0.0]))
             self._via_qpos, _, _ = self._grasp_executor.ik.solve(target, seed, 300)
         return self._grasp_executor

@@ -102,7 +102,9 @@ class ObjectModel:
     mass: float
     visual: VisualSpec = field(default_factory=VisualSpec)
     synonyms: tuple[str, ...] = ()
-    friction: tuple[float, float, float] = (1.0, 0.01, 0.0001)
+    # Sliding, torsional, rolling. The torsional term stands in for the silicone pads'
+    # contact patch (~2 cm): with point contacts alone, objects pivot out of the grasp.
+    friction: tuple[float, float, float] = (1.0, 0.02, 0.0001)
     condim: int = 4  # 6 adds rolling friction (spheres would otherwise roll away)
     extent: tuple[float, float, float] = (0.0, 0.0, 0.0)  # axis-aligned size in object frame (m)
     source: str = ""

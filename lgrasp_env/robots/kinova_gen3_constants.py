@@ -14,7 +14,8 @@ EXCLUDED_CONTACT_PAIRS = (("base_link", "shoulder_link"),)
 # Joint speed limit for the executor (rad/s); the Gen3 spec allows about 1.4 (large) / 2.4 (small).
 JOINT_VELOCITY_LIMIT = 1.2
 
-# Arm folded back over its base, outside the overhead camera's view.
-OBSERVE_QPOS = (0.0, -0.35, 3.14159265, -2.55, 0.0, -0.87, 1.5707963)
+# Gripper pointing down 0.45 m above (0.25, 0), behind the overhead camera's view and close
+# (in joint space) to the poses above the workspace.
+OBSERVE_QPOS = (0.475, -0.139, 2.77, -1.491, -0.052, -1.781, 1.666)
 # Menagerie's "home": the arm reaching forward, the gripper pointing down.
 HOME_QPOS = (0.0, 0.26179939, 3.14159265, -2.26892803, 0.0, 0.95993109, 1.57079633)

@@ -13,7 +13,7 @@ LIGHT_NAMES = ("key_light", "fill_light")
 # Table looks the env can switch between at reset when appearance randomisation is on.
 # The first is the default (a light grey laminate).
 TABLE_MATERIALS = (
-    ("table_grey", (0.78, 0.78, 0.76, 1.0), None),
+    ("table_grey", (0.62, 0.62, 0.60, 1.0), None),
     ("table_wood", (1.0, 1.0, 1.0, 1.0), ("gradient", (0.55, 0.38, 0.22), (0.72, 0.52, 0.32))),
     ("table_check", (1.0, 1.0, 1.0, 1.0), ("checker", (0.82, 0.82, 0.82), (0.7, 0.7, 0.72))),
     ("table_dark", (0.32, 0.33, 0.36, 1.0), None),
@@ -28,8 +28,9 @@ def add_arena(spec, config: ArenaConfig) -> None:
     spec.visual.global_.offwidth = max(640, config.image_size[1])
     spec.visual.global_.offheight = max(480, config.image_size[0])
     spec.visual.quality.shadowsize = 2048
-    spec.visual.headlight.ambient = [0.25, 0.25, 0.25]
-    spec.visual.headlight.diffuse = [0.35, 0.35, 0.35]
+    spec.visual.headlight.ambient = [0.2, 0.2, 0.2]
+    spec.visual.headlight.diffuse = [0.15, 0.15, 0.15]
+    spec.visual.headlight.specular = [0.0, 0.0, 0.0]
 
     for name, rgba, texture in TABLE_MATERIALS:
         material = spec.add_material(name=name, rgba=list(rgba))
@@ -83,18 +84,19 @@ def add_arena(spec, config: ArenaConfig) -> None:
     wx, wy = config.workspace_center
     world.add_light(
         name=LIGHT_NAMES[0],
-        pos=[wx - 0.3, wy + 0.4, 1.4],
-        dir=[0.25, -0.35, -1.0],
-        diffuse=[0.55, 0.55, 0.55],
-        specular=[0.2, 0.2, 0.2],
+        # From beyond the workspace, so the parked arm's shadow falls behind the robot.
+        pos=[wx + 0.45, wy + 0.3, 1.4],
+        dir=[-0.35, -0.2, -1.0],
+        diffuse=[0.45, 0.45, 0.45],
+        specular=[0.1, 0.1, 0.1],
         castshadow=True,
         cutoff=60,
     )
     world.add_light(
         name=LIGHT_NAMES[1],
-        pos=[wx + 0.5, wy - 0.5, 1.2],
-        dir=[-0.4, 0.4, -1.0],
-        diffuse=[0.3, 0.3, 0.3],
+        pos=[wx + 0.3, wy - 0.5, 1.2],
+        dir=[-0.2, 0.4, -1.0],
+        diffuse=[0.2, 0.2, 0.2],
         specular=[0.0, 0.0, 0.0],
         castshadow=False,
         cutoff=70,

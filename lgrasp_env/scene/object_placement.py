@@ -74,13 +74,16 @@ def sample_placements(
     """
     cx, cy = arena.workspace_center
     hx, hy = arena.workspace_half_size
-    placements: list[Placement] = []
-    for obj in objects:
-        pose_index = _sample_pose_index(obj, rng)
+    pose_indices = [_sample_pose_index(obj, rng) for obj in objects]
+    radii = [footprint_radius(o, o.resting_poses[i]) for o, i in zip(objects, pose_indices, strict=True)]
+    placed: dict[int, Placement] = {}
+    # Largest footprints first: greedy packing fails far less often that way.
+    for index in sorted(range(len(objects)), key=lambda i: -radii[i]):
+        obj, pose_index, radius = objects[index], pose_indices[index], radii[index]
         pose = obj.resting_poses[pose_index]
-        radius = footprint_radius(obj, pose)
         if radius > min(hx, hy):
             raise SceneError(f"object {obj.id!r} (footprint radius {radius:.3f} m) does not fit")
+        placements = list(placed.values())
         for _ in range(max_tries):
             yaw = rng.uniform(-math.pi, math.pi)
             if placements and rng.random() < touching_probability:
@@ -104,9 +107,10 @@ def sample_placements(
         yaw_quat = (math.cos(yaw / 2), 0.0, 0.0, math.sin(yaw / 2))
         quat = quat_multiply(yaw_quat, pose.quat)
         z = pose.height + 0.002  # a hair above the table; the settle step drops it
-        placements.append(
-            Placement(pose_index, (x, y, z), tuple(quat / np.linalg.norm(quat)), radius)  # type: ignore[arg-type]
+        placed[index] = Placement(
+            pose_index, (x, y, z), tuple(quat / np.linalg.norm(quat)), radius  # type: ignore[arg-type]
         )
+    placements = [placed[i] for i in range(len(objects))]
     return placements
 
 

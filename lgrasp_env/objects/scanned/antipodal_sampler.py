@@ -16,6 +16,22 @@ import numpy as np
 from lgrasp_env.objects.object_model import GraspLabel
 
 PAD_WIDTH = 0.022  # 2F-85 pad extent across the closing axis (the rectangle's jaw height)
+# How far the 2F-85's lowest point reaches past the TCP when its pads are this far apart
+# (opening m, depth m), measured on the Menagerie model: the pads swing down as they close.
+FINGERTIP_DEPTH = (
+    (0.0009, 0.0247),
+    (0.0182, 0.0248),
+    (0.0364, 0.0234),
+    (0.0538, 0.0207),
+    (0.0702, 0.0167),
+    (0.0852, 0.0115),
+)
+
+
+def fingertip_depth(opening: float) -> float:
+    """Depth of the fingertips below the TCP (m) when closed on an object ``opening`` wide."""
+    widths, depths = zip(*FINGERTIP_DEPTH, strict=True)
+    return float(np.interp(opening, widths, depths))
 
 
 @dataclass(frozen=True)
@@ -24,7 +40,7 @@ class AntipodalConfig:
 
     n_surface_points: int = 3000
     """Surface samples per resting pose (each seeds one closing line)."""
-    friction: float = 0.5
+    friction: float = 0.6
     """Friction coefficient of the friction-cone test (below the simulated one, for margin)."""
     max_opening: float = 0.080
     """Largest contact distance (m): the 85 mm stroke minus a margin for the approach."""
@@ -32,10 +48,8 @@ class AntipodalConfig:
     """Smallest contact distance (m)."""
     min_normal_horizontal: float = 0.5
     """Seed points need a normal at least this horizontal (|n_xy|) to seed a line."""
-    fingertip_below_tcp: float = 0.03
-    """How far the fingertips reach below the grasp centre (m)."""
-    table_clearance: float = 0.002
-    """Fingertips must stay this far above the table (m)."""
+    table_clearance: float = 0.004
+    """Fingertips must stay this far above the table (m), see ``fingertip_depth``."""
     palm_depth: float = 0.040
     """The palm sits this far above the grasp centre (m): nothing under it may be higher."""
     palm_half_width: float = 0.04
@@ -124,7 +138,6 @@ def sample_antipodal_grasps(
     parts = ConvexParts.from_hulls(hulls).rotated(rotation, lift)
     points, normals = _surface_samples(hulls, rotation, lift, rng, config.n_surface_points)
     cos_cone = np.cos(np.arctan(config.friction))
-    min_center_z = config.fingertip_below_tcp + config.table_clearance
     candidates: list[tuple[float, np.ndarray, np.ndarray, float]] = []
     for point, normal in zip(points, normals, strict=True):
         horizontal = np.array([-normal[0], -normal[1], 0.0])
@@ -144,7 +157,7 @@ def sample_antipodal_grasps(
         if min(cos_1, cos_2) < cos_cone:
             continue
         center = point + axis * (t_in + t_out) / 2
-        if center[2] < min_center_z:
+        if center[2] < fingertip_depth(opening) + config.table_clearance:
             continue  # the fingertips would hit the table
         if _top_under_palm(points, center, axis, config) > center[2] + config.palm_depth:
             continue  # the palm would hit the object before the pads reach the centre

@@ -67,7 +67,8 @@ class AssetCache:
     ) -> tuple[ObjectModel, dict[str, Any]]:
         """Run ``build(tmp_dir)`` and move its output into place atomically."""
         self.root.mkdir(parents=True, exist_ok=True)
-        tmp = Path(tempfile.mkdtemp(prefix=f".tmp-{object_id}-", dir=self.root))
+        self.remove_orphans()
+        tmp = Path(tempfile.mkdtemp(prefix=f".tmp-{os.getpid()}-{object_id}-", dir=self.root))
         try:
             model, stats = build(tmp)
             record = {"model": model_to_dict(model, tmp), "stats": stats}
@@ -87,11 +88,28 @@ class AssetCache:
         assert loaded is not None
         return loaded
 
+    def remove_orphans(self) -> None:
+        """Delete temporary folders of builds whose process died (killed mid-build)."""
+        for tmp in self.root.glob(".tmp-*"):
+            pid = tmp.name.split("-")[1]
+            if pid.isdigit() and not _alive(int(pid)):
+                shutil.rmtree(tmp, ignore_errors=True)
+
     def entries(self) -> list[Path]:
         """Complete entries (temporary folders excluded)."""
         if not self.root.is_dir():
             return []
         return sorted(p for p in self.root.iterdir() if p.is_dir() and not p.name.startswith("."))
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:  # exists, owned by someone else
+        return True
+    return True
 
 
 def _relative(path: Path | None, base: Path) -> str | None:

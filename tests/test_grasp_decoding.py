@@ -1,0 +1,99 @@
+"""Map decoding: planted peaks come back at the right place, angle and width, ranked."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+import torch
+
+from lgrasp_env.metrics.rectangle_metric import rectangle_match
+from policies.models import GraspMaps
+from policies.models.grasp_decoding import (
+    DecodeConfig,
+    decode_batch,
+    decode_grasps,
+    find_peaks,
+    grasp_to_rectangle,
+)
+
+SIZE = 224
+
+
+def _maps(peaks: list[tuple[int, int, float, float, float]]):
+    """(pos, cos, sin, width) with a gaussian quality blob per (row, col, height, angle, w)."""
+    rows, cols = np.mgrid[:SIZE, :SIZE]
+    pos = np.zeros((SIZE, SIZE))
+    angle = np.zeros((SIZE, SIZE))
+    width = np.zeros((SIZE, SIZE))
+    for r, c, height, a, w in peaks:
+        blob = height * np.exp(-((rows - r) ** 2 + (cols - c) ** 2) / (2 * 6.0**2))
+        near = blob > 0.05
+        pos = np.maximum(pos, blob)
+        angle[near], width[near] = a, w
+    return pos, np.cos(2 * angle), np.sin(2 * angle), width
+
+
+def test_planted_peak_decodes_to_its_rectangle():
+    pos, cos, sin, width = _maps([(80, 150, 1.0, 0.5, 60 / 150)])
+    (grasp,) = decode_grasps(pos, cos, sin, width)
+    assert (grasp.x, grasp.y) == (150.5, 80.5)  # pixel (80, 150) centre, continuous coords
+    assert grasp.angle == pytest.approx(0.5, abs=1e-6)
+    assert grasp.width == pytest.approx(60.0, abs=1e-6)
+    assert grasp.height == pytest.approx(30.0, abs=1e-6)
+    grasp.validate(SIZE, SIZE)
+    truth = (150.0, 80.0, 0.5 + math.pi, 60.0, 30.0)  # the angle is only defined mod pi
+    assert rectangle_match(grasp_to_rectangle(grasp), [truth])
+
+
+def test_angles_wrap_to_half_pi_and_width_scale_is_configurable():
+    pos, cos, sin, width = _maps([(100, 100, 1.0, -1.2, 0.5)])
+    (grasp,) = decode_grasps(pos, cos, sin, width, config=DecodeConfig(width_scale=112.0))
+    assert grasp.angle == pytest.approx(-1.2, abs=1e-6)
+    assert grasp.width == pytest.approx(56.0, abs=1e-6)
+    assert -math.pi / 2 <= grasp.angle < math.pi / 2
+
+
+def test_ranking_spacing_and_threshold():
+    pos, cos, sin, width = _maps(
+        [(60, 60, 0.6, 0.0, 0.2), (150, 160, 0.9, 1.0, 0.3), (70, 68, 0.5, 0.0, 0.2)]
+    )
+    grasps = decode_grasps(pos, cos, sin, width, num_grasps=5)
+    # The third blob sits 8 px from the first: within min_distance, so suppressed.
+    assert [(g.y, g.x) for g in grasps] == [(150.5, 160.5), (60.5, 60.5)]
+    assert grasps[0].angle == pytest.approx(1.0, abs=1e-6)
+    assert len(decode_grasps(pos, cos, sin, width, num_grasps=1)) == 1
+    assert decode_grasps(pos * 0.1, cos, sin, width) == []  # nothing above 0.2
+
+
+def test_border_and_fallback():
+    pos, cos, sin, width = _maps([(5, 100, 1.0, 0.0, 0.3)])
+    assert decode_grasps(pos, cos, sin, width) == []  # inside the excluded 20-px border
+    near_edge = decode_grasps(pos, cos, sin, width, config=DecodeConfig(exclude_border=0))
+    assert (near_edge[0].y, near_edge[0].x) == (5.5, 100.5)
+    weak = decode_grasps(pos * 0.1, cos, sin, width, config=DecodeConfig(fallback_to_argmax=True))
+    assert len(weak) == 1 and (weak[0].y, weak[0].x) == (5.5, 100.5)
+
+
+def test_find_peaks_plateau_gives_one_peak():
+    q = np.zeros((64, 64))
+    q[30:33, 30:33] = 1.0
+    peaks = find_peaks(q, min_distance=5, threshold_abs=0.2, num_peaks=10)
+    assert peaks.shape == (1, 2) and tuple(peaks[0]) == (30, 30)
+
+
+def test_decode_batch_takes_torch_maps():
+    first = _maps([(80, 150, 1.0, 0.5, 0.4)])
+    second = _maps([(120, 40, 1.0, -0.3, 0.2)])
+    maps = GraspMaps(
+        *(
+            torch.from_numpy(np.stack([a, b])[:, None]).float()
+            for a, b in zip(first, second, strict=True)
+        )
+    )
+    out = decode_batch(maps, num_grasps=3)
+    assert [len(g) for g in out] == [1, 1]
+    assert (out[1][0].x, out[1][0].y) == (40.5, 120.5)
+    assert out[1][0].angle == pytest.approx(-0.3, abs=1e-5)
+    assert out[1][0].width == pytest.approx(30.0, abs=1e-4)

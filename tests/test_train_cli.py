@@ -1,0 +1,169 @@
+"""Training CLI on a tiny Grasp-Anything-layout dataset: checkpoints, logs, exact resume;
+and the learned policy built from its checkpoint."""
+
+from __future__ import annotations
+
+import csv
+import math
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+
+from lgrasp_env.datasets import write_scene, write_split
+from lgrasp_env.exceptions import AssetError
+from policies.learned_policy import LearnedGraspPolicy
+from policies.models import GraspMaps
+from policies.text_encoders import build_text_encoder
+from policies.train import TrainConfig, train
+
+SIZE = 64
+ROOT = Path(__file__).resolve().parent.parent
+
+
+@pytest.fixture(autouse=True, scope="module")
+def _one_thread():
+    # The test machine is shared; one thread avoids oneDNN spin-waits under contention.
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(threads)
+
+
+def _bar_scene(rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
+    x, y = rng.uniform(20, 44, size=2)
+    a = rng.uniform(-1.5, 1.5)
+    yy, xx = np.mgrid[:SIZE, :SIZE] + 0.5
+    along = (xx - x) * math.cos(a) - (yy - y) * math.sin(a)
+    across = (xx - x) * math.sin(a) + (yy - y) * math.cos(a)
+    bar = (np.abs(along) <= 12) & (np.abs(across) <= 3)
+    rgb = np.repeat((bar * 255).astype(np.uint8)[..., None], 3, axis=-1)
+    # The grasp closes across the bar: the opening runs along "across".
+    return rgb, np.array([[x, y, a + math.pi / 2, 10.0, 6.0]])
+
+
+@pytest.fixture(scope="module")
+def dataset(tmp_path_factory) -> Path:
+    root = tmp_path_factory.mktemp("tiny_ga")
+    rng = np.random.default_rng(0)
+    stems = []
+    for i in range(8):
+        rgb, rects = _bar_scene(rng)
+        stems += write_scene(
+            root, f"{i:08d}", rgb, "a bar", ["bar"], {0: ("pick up the bar", rects)}
+        )
+    write_split(root, "train", stems[:6])
+    write_split(root, "test_seen", stems[6:])
+    return root
+
+
+@pytest.fixture(scope="module")
+def encoder():
+    return build_text_encoder("minilm")
+
+
+def _cfg(dataset: Path, out: Path, **kw) -> TrainConfig:
+    base = {"model": "grconvnet", "image_size": SIZE, "batch_size": 2, "epochs": 2, "threads": 1}
+    return TrainConfig(data=dataset, out=out, **{**base, **kw})
+
+
+class _CrashAfter:
+    """Wraps an encoder and raises on its n-th call, to interrupt training mid-epoch."""
+
+    def __init__(self, encoder, calls: int):
+        self.inner, self.left, self.dim = encoder, calls, encoder.dim
+
+    def encode(self, texts):
+        self.left -= 1
+        if self.left == 0:
+            raise KeyboardInterrupt
+        return self.inner.encode(texts)
+
+
+def test_train_writes_checkpoints_and_resumes_exactly(dataset, encoder, tmp_path):
+    straight = tmp_path / "straight"
+    best = train(_cfg(dataset, straight), encoder)
+    assert set(best) >= {"val_accuracy", "val_loss", "train_loss", "epoch"}
+    with open(straight / "log.csv") as f:
+        rows = list(csv.DictReader(f))
+    assert [r["epoch"] for r in rows] == ["1", "2"]
+    assert all(math.isfinite(float(r["train_loss"])) for r in rows)
+    assert all(r["val_samples"] == "2.0" for r in rows)
+
+    # Epoch 1 takes 3 train + 1 val encodes; crash in epoch 2's second batch.
+    interrupted = tmp_path / "interrupted"
+    with pytest.raises(KeyboardInterrupt):
+        train(_cfg(dataset, interrupted, save_every=1), _CrashAfter(encoder, 6))
+    state = torch.load(interrupted / "last.pt", weights_only=False)
+    assert (state["epoch"], state["step"]) == (1, 1)
+    train(_cfg(dataset, interrupted, save_every=1, resume=True), encoder)
+
+    a = torch.load(straight / "last.pt", weights_only=False)
+    b = torch.load(interrupted / "last.pt", weights_only=False)
+    assert (a["epoch"], b["epoch"]) == (2, 2)
+    for key, value in a["state_dict"].items():
+        torch.testing.assert_close(b["state_dict"][key], value, msg=key)
+
+    ckpt = torch.load(straight / "best.pt", weights_only=False)
+    assert ckpt["model"] == "grconvnet" and ckpt["text_encoder"] == "minilm"
+    assert ckpt["config"]["image_size"] == SIZE and "optimizer" not in ckpt
+    assert ckpt["metrics"]["val_accuracy"] == best["val_accuracy"]
+
+
+def test_resume_without_checkpoint_names_the_file(dataset, encoder, tmp_path):
+    with pytest.raises(AssetError, match="last.pt"):
+        train(_cfg(dataset, tmp_path / "empty", resume=True), encoder)
+
+
+def test_cli_trains_graspmamba_and_policy_acts(dataset, tmp_path):
+    out = tmp_path / "gm"
+    cmd = [sys.executable, "-m", "policies.train", "--model", "graspmamba", "--data", str(dataset)]
+    cmd += ["--out", str(out), "--epochs", "1", "--batch-size", "3", "--image-size", str(SIZE)]
+    cmd += ["--fusion-dim", "32", "--threads", "1"]
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    result = subprocess.run(cmd, cwd=ROOT, env=env, capture_output=True, text=True, timeout=300)
+    assert result.returncode == 0, result.stderr[-2000:]
+    assert "epoch 1:" in result.stdout + result.stderr
+
+    policy = LearnedGraspPolicy.from_checkpoint(out / "best.pt")
+    assert policy.name == "graspmamba" and policy.image_size == SIZE
+    obs = {
+        "rgb": np.zeros((48, 80, 3), np.uint8),
+        "depth": np.ones((48, 80), np.float32),
+        "instruction": "pick up the bar",
+    }
+    action = policy.act(obs)
+    assert action.shape == (5,) and action.dtype == np.float32
+    assert 0 <= action[0] < 80 and -16 <= action[1] < 64 and action[3] > 0
+    assert 1 <= len(policy.act_topk(obs, 3)) <= 3
+    assert len(policy.act_batch([obs, obs])) == 2
+
+
+class _BrightSpot(torch.nn.Module):
+    """Quality = the input's brightness: the best grasp is wherever the image is brightest."""
+
+    def forward(self, image, text):
+        pos = image[:, :3].mean(dim=1, keepdim=True)
+        pos = pos / pos.amax(dim=(2, 3), keepdim=True)
+        one = torch.ones_like(pos)
+        return GraspMaps(pos, one, 0 * one, 0.5 * one)
+
+
+def test_policy_maps_rectangles_back_to_observation_pixels(encoder):
+    policy = LearnedGraspPolicy(_BrightSpot(), encoder, "bright", image_size=SIZE)
+    rgb = np.zeros((100, 60, 3), np.uint8)  # portrait: padded 20 px left and right
+    rgb[58:63, 43:48] = 255  # centre (45.5, 60.5) in continuous pixels
+    grasp = policy.predict([{"rgb": rgb, "instruction": "anything"}])[0][0]
+    assert grasp.x == pytest.approx(45.5, abs=1.6) and grasp.y == pytest.approx(60.5, abs=1.6)
+    assert grasp.angle == pytest.approx(0.0, abs=1e-6)
+    assert grasp.width == pytest.approx(0.5 * 150 * 100 / SIZE, rel=1e-3)
+    assert grasp.height == pytest.approx(grasp.width / 2, rel=1e-6)
+
+
+def test_missing_checkpoint_is_named(tmp_path):
+    with pytest.raises(AssetError, match="nothing.pt"):
+        LearnedGraspPolicy.from_checkpoint(tmp_path / "nothing.pt")

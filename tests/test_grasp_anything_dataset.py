@@ -147,3 +147,13 @@ def test_collate_stacks_maps_and_lists_the_rest(layout) -> None:
     assert len(batch["grasps"]) == 2 and batch["grasps"][1].shape == (1, 5)
     loader = torch.utils.data.DataLoader(ds, batch_size=4, collate_fn=collate_grasp_samples)
     assert next(iter(loader))["image"].shape == (4, 3, 32, 32)
+
+
+def test_reads_a_base_grasp_anything_layout_without_depth_or_instructions(layout) -> None:
+    import shutil
+
+    shutil.rmtree(layout / "depth")
+    shutil.rmtree(layout / "grasp_instructions")
+    item = GraspAnythingDataset(layout, layout / "split" / "lgrasp" / "train.obj")[1]
+    assert item["instruction"] == "white bar"  # the object name, as LGD queries it
+    assert item["image"].shape == (3, 224, 224) and item["grasps"].shape == (1, 5)

@@ -90,9 +90,12 @@ def test_layout_splits_and_loader(reference) -> None:
 def test_a_scene_regenerates_from_its_manifest_line(reference) -> None:
     record = next(r for r in read_manifest(reference) if r["samples"])
     env = gym.make(
-        record["env_id"], object_set=record["object_set"], object_split=record["object_split"],
-        image_size=record["image_size"], randomize=True,
-    )  # fmt: skip
+        record["env_id"],
+        object_set=record["object_set"],
+        object_split=record["object_split"],
+        image_size=record["image_size"],
+        randomize=True,
+    )
     env.reset(seed=record["seed"])
     scene = env.unwrapped.describe_scene()
     env.close()
@@ -131,9 +134,13 @@ def test_killed_subprocess_then_rerun_completes_exactly(reference, tmp_path) -> 
     path = os.pathsep.join(p for p in (str(PROJECT_ROOT), os.environ.get("PYTHONPATH")) if p)
     env = {**os.environ, "PYTHONPATH": path}
     proc = subprocess.Popen(
-        cmd, cwd=PROJECT_ROOT, env=env, start_new_session=True,
-        stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
-    )  # fmt: skip
+        cmd,
+        cwd=PROJECT_ROOT,
+        env=env,
+        start_new_session=True,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
     manifest = tmp_path / "manifest.jsonl"
     deadline = time.monotonic() + 120
     try:
@@ -146,7 +153,7 @@ def test_killed_subprocess_then_rerun_completes_exactly(reference, tmp_path) -> 
             os.killpg(proc.pid, signal.SIGKILL)  # the whole group: workers die mid-scene too
         proc.wait()
     killed_at = len(read_manifest(tmp_path))
-    assert killed_at >= 2
+    assert 2 <= killed_at < len(read_manifest(reference))  # really cut short
     summary = make_dataset(_args(tmp_path))
     assert summary["new_scenes"] == summary["scenes"] - killed_at
     assert _snapshot(tmp_path) == _snapshot(reference)

@@ -47,6 +47,7 @@ class LangGraspEnv(gym.Env):
         num_objects: tuple[int, int] = (4, 8),
         max_attempts: int = 1,
         executor: ExecutorConfig | None = None,
+        report_timings: bool = True,
     ):
         if render_mode not in (None, *self.metadata["render_modes"]):
             raise UnknownNameError("render_mode", str(render_mode), self.metadata["render_modes"])
@@ -63,6 +64,9 @@ class LangGraspEnv(gym.Env):
             randomize = RandomizationConfig.all_on() if randomize else RandomizationConfig()
         self.randomization = randomize
         self.executor_config = executor or ExecutorConfig()
+        # Wall-clock timings make ``info`` differ between identical runs; everything else in
+        # it is a pure function of the seed and the action.
+        self.report_timings = report_timings
 
         if isinstance(object_set, ObjectSet):
             self.object_set = object_set
@@ -79,10 +83,10 @@ class LangGraspEnv(gym.Env):
         self.observation_space = spaces.Dict(
             {
                 "rgb": spaces.Box(0, 255, (height, width, 3), np.uint8),
-                "depth": spaces.Box(0.0, np.inf, (height, width), np.float32),
+                "depth": spaces.Box(0.0, 100.0, (height, width), np.float32),
                 "instruction": spaces.Text(max_length=256, min_length=1, charset=INSTRUCTION_CHARSET),
-                "intrinsics": spaces.Box(-np.inf, np.inf, (3, 3), np.float64),
-                "extrinsics": spaces.Box(-np.inf, np.inf, (4, 4), np.float64),
+                "intrinsics": spaces.Box(-1e5, 1e5, (3, 3), np.float64),
+                "extrinsics": spaces.Box(-100.0, 100.0, (4, 4), np.float64),
             }
         )
         if action_mode == "rectangle":
@@ -167,8 +171,8 @@ class LangGraspEnv(gym.Env):
         self.attempts = 0
         self._done = False
         self._reset_seconds = time.perf_counter() - start
-        obs = self._last_obs = self._observation_from_cache()
-        return obs, self._reset_info()
+        self._last_obs = self._observation_from_cache()
+        return self._observation_from_cache(), self._reset_info()
 
     def _render_for_candidates(self) -> None:
         import mujoco
@@ -217,7 +221,12 @@ class LangGraspEnv(gym.Env):
             "object_set": self.object_set.name,
             "object_split": self.object_split,
             "randomization": self.randomization_draw,
-            "timings": {"reset": self._reset_seconds, "render": self._timings.get("render", 0.0)},
+            "timings": (
+                {"reset": self._reset_seconds, "render": self._timings.get("render", 0.0)}
+                if self.report_timings
+                else {}
+            ),
+            "physics_steps": int(self._timings["reset_physics_steps"]),
         }
 
     def _parse_action(self, action) -> tuple[LiftedGrasp | None, Any]:
@@ -313,7 +322,8 @@ class LangGraspEnv(gym.Env):
         info = self._step_info(verdict, lifted, parsed, execution, invalid, time.perf_counter() - start)
         if not terminated:
             self._retreat()
-        return self._last_obs, float(verdict.success), terminated, False, info
+        obs = {k: (v.copy() if isinstance(v, np.ndarray) else v) for k, v in self._last_obs.items()}
+        return obs, float(verdict.success), terminated, False, info
 
     def _step_info(self, verdict, lifted, parsed, execution, invalid, seconds) -> dict[str, Any]:
         timings = {"step": seconds, "render": 0.0}
@@ -347,7 +357,8 @@ class LangGraspEnv(gym.Env):
             "action": [float(v) for v in parsed.to_action()],
             "attempt": self.attempts,
             "phase_times": phases,
-            "timings": timings,
+            "physics_steps": int(timings.pop("physics_steps", 0)),
+            "timings": timings if self.report_timings else {},
             "warnings": warnings,
         }
 

@@ -56,7 +56,8 @@ class SingleObjectEnv(LangGraspEnv):
     ``render_mode`` (None | "rgb_array" | "rgb_array_list": third-person view; the list mode
     returns the frames of the executed motion for ``RecordVideo``), ``action_mode``,
     ``randomize`` (bool or ``RandomizationConfig``), ``max_attempts``, ``executor``
-    (``ExecutorConfig``).
+    (``ExecutorConfig``), ``report_timings`` (wall-clock timings in ``info``; turn off for
+    bit-identical ``info`` between runs, as Gymnasium's ``check_env`` requires).
 
     ## Version History
     * v0: initial release.

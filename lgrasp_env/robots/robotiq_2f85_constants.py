@@ -19,7 +19,7 @@ RIGHT_PAD_GEOMS = ("right_pad1", "right_pad2")
 LEFT_FINGER_BODIES = ("left_follower", "left_pad", "left_silicone_pad")
 RIGHT_FINGER_BODIES = ("right_follower", "right_pad", "right_silicone_pad")
 PAD_HALF_LENGTH = 0.01875  # pad extent along the approach axis, each side of the TCP
-FINGERTIP_BELOW_TCP = 0.03  # the follower tips reach about this far past the TCP
+FINGERTIP_BELOW_TCP = 0.025  # pad tips pass the TCP by 12 mm open, 25 mm closed
 
 # Gap between the pad surfaces (m) at steady state for a given ctrl, measured in free air
 # with the menagerie model (tests/test_robot.py re-measures it).

@@ -96,9 +96,9 @@ def draw_grasp_targets(rects: np.ndarray, size: int) -> dict[str, np.ndarray]:
     }
 
 
-def _load_square(path: Path, mode: str) -> tuple[Image.Image, float, float]:
+def _load_square_rgb(path: Path) -> tuple[Image.Image, float, float]:
     """The image centre-cropped to a square (Grasp-Anything is square already), and its offset."""
-    img = Image.open(path).convert(mode) if mode == "RGB" else Image.open(path)
+    img = Image.open(path).convert("RGB")
     w, h = img.size
     side = min(w, h)
     ox, oy = (w - side) // 2, (h - side) // 2
@@ -145,7 +145,7 @@ class GraspAnythingDataset(Dataset):
     def __getitem__(self, index: int) -> dict[str, Any]:
         stem = self.stems[index]
         sample = read_sample(self.root, stem)
-        rgb, ox, oy = _load_square(image_path(self.root, sample.scene_id), "RGB")
+        rgb, ox, oy = _load_square_rgb(image_path(self.root, sample.scene_id))
         side = float(rgb.size[0])
         rects = sample.rectangles.copy()
         rects[:, 0] -= ox

@@ -1,0 +1,86 @@
+"""Per-episode wall time of the envs next to the raw cost of the same physics and rendering.
+
+    python -m benchmarks.episode_timing --episodes 20
+
+For every episode it times reset (scene sampling, settling, one RGB-D render) and the grasp
+step (IK + physics), counts the physics steps both took, then replays that many bare
+``mj_step`` calls on a copy of the model and the same number of renders. The ratio
+(episode time / raw time) is the executor's and env's overhead.
+"""
+
+from __future__ import annotations
+
+import resource
+import time
+from dataclasses import dataclass
+
+import numpy as np
+import tyro
+
+
+@dataclass(frozen=True)
+class Args:
+    episodes: int = 20
+    """Episodes per env (seeds 0..episodes-1)."""
+    envs: tuple[str, ...] = ("LangGrasp-Single-v0", "LangGrasp-Cluttered-v0")
+    """Env ids to time."""
+    object_set: str = "primitives"
+    """Object set."""
+
+
+def _raw_cost(env, physics_steps: int, renders: int) -> tuple[float, float]:
+    import mujoco
+
+    unwrapped = env.unwrapped
+    model = unwrapped.builder.model
+    data = mujoco.MjData(model)
+    data.qpos[:] = unwrapped.data.qpos
+    start = time.perf_counter()
+    for _ in range(physics_steps):
+        mujoco.mj_step(model, data)
+    physics = time.perf_counter() - start
+    start = time.perf_counter()
+    for _ in range(renders):
+        unwrapped._renderer().rgbd(unwrapped.data, "overhead")
+    return physics, time.perf_counter() - start
+
+
+def main(args: Args) -> None:
+    import gymnasium as gym
+
+    import lgrasp_env  # noqa: F401
+    from policies.oracle_policy import OraclePolicy
+
+    print("| env | reset s | render s | execute s | episode s | raw mj_step + render s | overhead × | steps |")
+    print("|---|---|---|---|---|---|---|---|")
+    for env_id in args.envs:
+        env = gym.make(env_id, object_set=args.object_set)
+        policy = OraclePolicy()
+        rows = []
+        for seed in range(args.episodes):
+            start = time.perf_counter()
+            obs, info = env.reset(seed=seed)
+            reset_s = time.perf_counter() - start
+            policy.reset(env)
+            action = policy.act(obs)
+            start = time.perf_counter()
+            _, _, _, _, step = env.step(action)
+            step_s = time.perf_counter() - start
+            steps = info["physics_steps"] + step["physics_steps"]
+            physics_raw, render_raw = _raw_cost(env, steps, renders=1)
+            rows.append(
+                (reset_s, info["timings"]["render"], step_s, reset_s + step_s, physics_raw + render_raw, steps)
+            )
+        r = np.array(rows)
+        mean = r.mean(axis=0)
+        print(
+            f"| {env_id} | {mean[0]:.3f} | {mean[1]:.3f} | {mean[2]:.3f} | {mean[3]:.3f} | "
+            f"{mean[4]:.3f} | {mean[3] / mean[4]:.2f} | {mean[5]:.0f} |"
+        )
+        env.close()
+    rss_mb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+    print(f"\npeak resident memory of this process (all envs built in turn): {rss_mb:.0f} MB")
+
+
+if __name__ == "__main__":
+    main(tyro.cli(Args))

@@ -1,0 +1,27 @@
+"""Shared fixtures. Envs are expensive to build (one model compile + GL context), so tests
+share one instance per env id; each test resets it with its own seed."""
+
+from __future__ import annotations
+
+import os
+
+os.environ.setdefault("MUJOCO_GL", "egl")
+
+import gymnasium as gym  # noqa: E402
+import pytest  # noqa: E402
+
+import lgrasp_env  # noqa: E402, F401  (registers the env ids)
+
+
+@pytest.fixture(scope="session")
+def single_env():
+    env = gym.make("LangGrasp-Single-v0")
+    yield env
+    env.close()
+
+
+@pytest.fixture(scope="session")
+def cluttered_env():
+    env = gym.make("LangGrasp-Cluttered-v0")
+    yield env
+    env.close()

@@ -1,6 +1,6 @@
 """Validate seeded resets: no MuJoCo warning, every object at rest on the table in the workspace.
 
-    python -m benchmarks.check_resets --resets 200
+python -m benchmarks.check_resets --resets 200
 """
 
 from __future__ import annotations

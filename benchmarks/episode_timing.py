@@ -51,7 +51,9 @@ def main(args: Args) -> None:
     import lgrasp_env  # noqa: F401
     from policies.oracle_policy import OraclePolicy
 
-    print("| env | reset s | render s | execute s | episode s | raw mj_step + render s | overhead × | steps |")
+    print(
+        "| env | reset s | render s | execute s | episode s | raw mj_step + render s | overhead × | steps |"
+    )
     print("|---|---|---|---|---|---|---|---|")
     for env_id in args.envs:
         env = gym.make(env_id, object_set=args.object_set)
@@ -69,7 +71,14 @@ def main(args: Args) -> None:
             steps = info["physics_steps"] + step["physics_steps"]
             physics_raw, render_raw = _raw_cost(env, steps, renders=1)
             rows.append(
-                (reset_s, info["timings"]["render"], step_s, reset_s + step_s, physics_raw + render_raw, steps)
+                (
+                    reset_s,
+                    info["timings"]["render"],
+                    step_s,
+                    reset_s + step_s,
+                    physics_raw + render_raw,
+                    steps,
+                )
             )
         r = np.array(rows)
         mean = r.mean(axis=0)

@@ -19,6 +19,8 @@ MAX_ATTEMPTS = 5
 RETRY_SEED_OFFSET = 2**40
 
 if TYPE_CHECKING:
+    import gymnasium as gym
+
     from benchmarks.make_dataset import MakeDatasetArgs
 
 
@@ -50,9 +52,10 @@ class SceneRenderer:
         for var in ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS"):
             os.environ.setdefault(var, "1")  # one scene per core; no nested thread pools
         os.environ.setdefault("MUJOCO_GL", "egl")
-        self.args, self.envs = args, {}
+        self.args = args
+        self.envs: dict[tuple[str, str], gym.Env] = {}
 
-    def env(self, env_id: str, object_split: str):
+    def env(self, env_id: str, object_split: str) -> gym.Env:
         import gymnasium as gym
 
         import lgrasp_env  # noqa: F401  (registers the env ids)

@@ -59,7 +59,7 @@ def draw_sample(data: Path, stem: str, tile: int, text_height: int):
         draw.line([p[3], p[0]], fill=JAW_COLOUR, width=width + 1)
     font = ImageFont.load_default(size=max(10, tile // 24))
     caption = f"{stem} ({len(sample.rectangles)} grasps)\n" + "\n".join(
-        textwrap.wrap(sample.instruction, width=max(16, tile // 9))[:2]
+        textwrap.wrap(sample.instruction, width=max(16, tile // 6))[:3]
     )
     draw.multiline_text((4, image.size[1] + 2), caption, fill=(0, 0, 0), font=font)
     return canvas

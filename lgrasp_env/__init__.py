@@ -21,6 +21,7 @@ from lgrasp_env.exceptions import (
     UnknownNameError,
 )
 from lgrasp_env.grasp import Grasp, GraspPose
+from lgrasp_env.metrics import rectangle_iou, rectangle_match
 from lgrasp_env.registration import ENV_IDS, register_envs
 
 register_envs()
@@ -36,5 +37,7 @@ __all__ = [
     "LGraspError",
     "SceneError",
     "UnknownNameError",
+    "rectangle_iou",
+    "rectangle_match",
     "__version__",
 ]

@@ -30,8 +30,10 @@ class CameraModel:
         """Read a camera's pose and field of view from a forwarded ``MjData``."""
         import mujoco
 
-        cam_id = camera if isinstance(camera, int) else mujoco.mj_name2id(
-            model, mujoco.mjtObj.mjOBJ_CAMERA, camera
+        cam_id = (
+            camera
+            if isinstance(camera, int)
+            else mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_CAMERA, camera)
         )
         fovy = math.radians(float(model.cam_fovy[cam_id]))
         focal = (height / 2.0) / math.tan(fovy / 2.0)

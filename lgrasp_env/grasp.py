@@ -56,7 +56,9 @@ class Grasp:
         if self.width <= 0:
             raise InvalidActionError(f"grasp field 'width' (opening) must be > 0, got {self.width}")
         if self.height <= 0:
-            raise InvalidActionError(f"grasp field 'height' (jaw size) must be > 0, got {self.height}")
+            raise InvalidActionError(
+                f"grasp field 'height' (jaw size) must be > 0, got {self.height}"
+            )
         if not 0 <= self.x < image_width:
             raise InvalidActionError(
                 f"grasp field 'x' = {self.x} is outside the image (0 <= x < {image_width})"

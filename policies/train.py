@@ -49,6 +49,8 @@ class TrainConfig:
     """GraspMamba backbone config: small (CPU), T, T2 or S."""
     fusion_dim: int = 128
     """GraspMamba fused-map channels F."""
+    head: Literal["grconvnet", "bilinear"] = "grconvnet"
+    """GraspMamba output head: grconvnet (transposed convs) or bilinear (half the step)."""
     faithful: bool = False
     """Baselines: reproduce LGD's detach of visual features (encoder never trains)."""
     text_encoder: Literal["minilm", "clip"] = "minilm"
@@ -106,7 +108,7 @@ def _model_kwargs(cfg: TrainConfig, text_dim: int) -> dict[str, Any]:
     in_channels = 4 if cfg.use_depth else 3
     kwargs: dict[str, Any] = {"in_channels": in_channels, "text_dim": text_dim}
     if cfg.model.startswith("graspmamba"):
-        kwargs |= {"backbone": cfg.backbone, "fusion_dim": cfg.fusion_dim}
+        kwargs |= {"backbone": cfg.backbone, "fusion_dim": cfg.fusion_dim, "head": cfg.head}
     else:
         kwargs |= {"image_size": cfg.image_size, "faithful": cfg.faithful}
     return kwargs
@@ -189,6 +191,8 @@ def train(cfg: TrainConfig, text_encoder: Any = None) -> dict[str, float]:
     from policies.models.losses import default_loss_kind, grasp_map_loss
     from policies.text_encoders import build_text_encoder
 
+    # Accept plain strings from Python callers as tyro would give Paths.
+    cfg = dataclasses.replace(cfg, data=Path(cfg.data), out=Path(cfg.out))
     torch.set_num_threads(cfg.threads)
     torch.manual_seed(cfg.seed)
     cfg.out.mkdir(parents=True, exist_ok=True)

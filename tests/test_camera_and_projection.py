@@ -47,7 +47,9 @@ def test_depth_matches_table_height(single_env):
     obs, _ = single_env.reset(seed=0)
     camera = single_env.unwrapped.camera
     pixels = np.array([[5.0, 5.0], [218.0, 5.0], [5.0, 218.0]])
-    points = camera.deproject(pixels, obs["depth"][pixels[:, 1].astype(int), pixels[:, 0].astype(int)])
+    points = camera.deproject(
+        pixels, obs["depth"][pixels[:, 1].astype(int), pixels[:, 0].astype(int)]
+    )
     assert np.allclose(points[:, 2], 0.0, atol=2e-3)  # the table top is z = 0
 
 

@@ -61,7 +61,12 @@ def test_observation_contents(cluttered_env):
     assert 4 <= len(info["objects"]) <= 8
     assert info["target"] in {o["object_id"] for o in info["objects"]}
     assert obs["instruction"] == info["instruction"]
-    assert info["instruction_meta"]["expression_type"] in {"name", "category", "attribute", "relation"}
+    assert info["instruction_meta"]["expression_type"] in {
+        "name",
+        "category",
+        "attribute",
+        "relation",
+    }
 
 
 BAD_ACTIONS = [

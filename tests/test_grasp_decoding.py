@@ -97,3 +97,16 @@ def test_decode_batch_takes_torch_maps():
     assert (out[1][0].x, out[1][0].y) == (40.5, 120.5)
     assert out[1][0].angle == pytest.approx(-0.3, abs=1e-5)
     assert out[1][0].width == pytest.approx(30.0, abs=1e-4)
+
+
+@pytest.mark.parametrize("angle", [-1.4, -0.6, 0.0, 0.4, 1.2])
+def test_decoding_the_datasets_targets_recovers_its_rectangle(angle):
+    """Loader targets and decoder agree on position, angle and width conventions."""
+    from policies.data import draw_grasp_targets
+
+    truth = np.array([[120.3, 90.7, angle, 50.0, 20.0]])
+    t = draw_grasp_targets(truth, SIZE)
+    (grasp,) = decode_grasps(t["pos"], t["cos"], t["sin"], t["width"], config=DecodeConfig(112.0))
+    assert rectangle_match(grasp_to_rectangle(grasp), truth)
+    assert abs(grasp.x - 120.3) < 1.5 and abs(grasp.y - 90.7) < 1.5
+    assert grasp.width == pytest.approx(50.0, rel=0.05)

@@ -39,11 +39,14 @@ def test_output_maps_at_input_resolution(name):
     assert all(torch.isfinite(m).all() for m in maps)
 
 
-def test_graspmamba_other_sizes_and_depth():
-    model = build_model("graspmamba", text_dim=TEXT_DIM, in_channels=4).eval()
+@pytest.mark.parametrize("head", ["grconvnet", "bilinear"])
+def test_graspmamba_other_sizes_depth_and_heads(head):
+    model = build_model("graspmamba", text_dim=TEXT_DIM, in_channels=4, head=head).eval()
     with torch.no_grad():
         maps = model(torch.randn(1, 4, 320, 320), torch.randn(1, TEXT_DIM))
-    assert tuple(maps.pos.shape) == (1, 1, 320, 320)
+    assert [tuple(m.shape) for m in maps] == [(1, 1, 320, 320)] * 4
+    with pytest.raises(UnknownNameError, match="Valid choices: bilinear, grconvnet"):
+        build_model("graspmamba", head="unet")
 
 
 def test_fusion_modes():

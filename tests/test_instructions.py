@@ -19,7 +19,11 @@ def _random_scene(rng, pool, n):
     chosen = [pool[i] for i in rng.choice(len(pool), size=n, replace=False)]
     return [
         SceneObjectInfo(
-            f"obj{i}", o.names, o.category, o.colors, (rng.uniform(0.36, 0.64), rng.uniform(-0.19, 0.19), 0.02)
+            f"obj{i}",
+            o.names,
+            o.category,
+            o.colors,
+            (rng.uniform(0.36, 0.64), rng.uniform(-0.19, 0.19), 0.02),
         )
         for i, o in enumerate(chosen)
     ]

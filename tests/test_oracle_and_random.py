@@ -4,9 +4,9 @@ from __future__ import annotations
 
 import pytest
 
+from lgrasp_env.envs.grasp_verdict import FAILURE_REASONS
 from policies.oracle_policy import OraclePolicy
 from policies.random_policy import RandomPolicy
-from lgrasp_env.envs.grasp_verdict import FAILURE_REASONS
 
 
 def _run(env, policy, seed):

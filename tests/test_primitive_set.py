@@ -34,7 +34,9 @@ def test_every_primitive_rests_without_warnings():
     for index, obj in enumerate(objects):
         pose = obj.resting_poses[0]
         body = spec.worldbody.add_body(
-            name=obj.id, pos=[0.15 * (index % 8), 0.15 * (index // 8), pose.height + 0.001], quat=list(pose.quat)
+            name=obj.id,
+            pos=[0.15 * (index % 8), 0.15 * (index // 8), pose.height + 0.001],
+            quat=list(pose.quat),
         )
         body.add_freejoint()
         add_object_to_body(spec, body, obj, prefix=f"{obj.id}/")
@@ -43,7 +45,7 @@ def test_every_primitive_rests_without_warnings():
     for _ in range(500):
         mujoco.mj_step(model, data)
     assert all(w.number == 0 for w in data.warning)
-    for index, obj in enumerate(objects):
+    for obj in objects:
         body = model.body(obj.id).id
         assert abs(data.xpos[body][2] - obj.resting_poses[0].height) < 0.003, obj.id
         assert np.linalg.norm(data.cvel[body]) < 0.01, obj.id

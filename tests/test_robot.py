@@ -59,8 +59,12 @@ def test_opening_calibration_matches_the_model():
         for _ in range(1500):
             mujoco.mj_step(model, data)
         rotation = data.xmat[base].reshape(3, 3)
-        left = np.mean([rotation.T @ data.geom_xpos[model.geom(n).id] for n in f85.LEFT_PAD_GEOMS], axis=0)
-        right = np.mean([rotation.T @ data.geom_xpos[model.geom(n).id] for n in f85.RIGHT_PAD_GEOMS], axis=0)
+        left = np.mean(
+            [rotation.T @ data.geom_xpos[model.geom(n).id] for n in f85.LEFT_PAD_GEOMS], axis=0
+        )
+        right = np.mean(
+            [rotation.T @ data.geom_xpos[model.geom(n).id] for n in f85.RIGHT_PAD_GEOMS], axis=0
+        )
         measured = np.linalg.norm(left - right) - 0.008  # pad surfaces, 4 mm half thickness
         assert abs(measured - gap) < 0.002
         assert abs(f85.ctrl_for_opening(gap) - ctrl) < 1e-6

@@ -276,3 +276,12 @@ def test_real_scan_builds_settles_and_gets_labels(tmp_path, object_id, graspable
     assert (report.validated > 0) == graspable
     for pose in model.resting_poses:
         assert settle(model, pose).warnings == 0
+
+
+def test_prune_removes_only_superseded_entries_of_that_object(tmp_path):
+    cache = AssetCache(tmp_path)
+    for name in ("ycb_011_banana-aaa", "ycb_011_banana-bbb", "ycb_011_banana_split-ccc"):
+        (tmp_path / name).mkdir()
+    removed = cache.prune("ycb_011_banana", "aaa")
+    assert [p.name for p in removed] == ["ycb_011_banana-bbb"]
+    assert [p.name for p in cache.entries()] == ["ycb_011_banana-aaa", "ycb_011_banana_split-ccc"]

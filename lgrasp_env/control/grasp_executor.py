@@ -189,13 +189,17 @@ class GraspExecutor:
         q_pre, pos_err, ang_err, flipped = self._solve_pregrasp(pregrasp, via_qpos)
         for pose in (pregrasp, grasp_pose, lift) if flipped else ():
             pose[:3, :2] = -pose[:3, :2]
-        q_grasp, grasp_pos_err, grasp_ang_err = self.ik.solve(grasp_pose, q_pre, cfg.ik_max_iterations)
+        q_grasp, grasp_pos_err, grasp_ang_err = self.ik.solve(
+            grasp_pose, q_pre, cfg.ik_max_iterations
+        )
         self.ik.set_q(q_pre)
         self._result.ik_seconds += time.perf_counter() - t0
         tol_pos, tol_ang = cfg.position_tolerance, cfg.orientation_tolerance_deg
         if pos_err > tol_pos or ang_err > tol_ang:
             return self._fail(
-                "transit", "ik_unreachable", f"pregrasp IK error {pos_err * 1000:.1f} mm, {ang_err:.1f}°"
+                "transit",
+                "ik_unreachable",
+                f"pregrasp IK error {pos_err * 1000:.1f} mm, {ang_err:.1f}°",
             )
         if grasp_pos_err > tol_pos or grasp_ang_err > tol_ang:
             return self._fail(
@@ -204,10 +208,9 @@ class GraspExecutor:
                 f"grasp IK error {grasp_pos_err * 1000:.1f} mm, {grasp_ang_err:.1f}°",
             )
 
-        if not (
-            self._joint_move(via_qpos[:7], open_ctrl, "transit")
-            and self._joint_move(q_pre[:7], open_ctrl, "transit")
-        ):
+        # Straight to the pregrasp in joint space: both ends hold the gripper high and
+        # pointing down (the via configuration only seeds the IK branch).
+        if not self._joint_move(q_pre[:7], open_ctrl, "transit"):
             return self._fail("transit", "physics_error", "simulation became unstable")
         # Let the servos catch up before descending: a lagging wrist would sweep the
         # fingers sideways into the object.

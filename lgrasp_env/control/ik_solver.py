@@ -68,7 +68,9 @@ class IKSolver:
         import mink
 
         self.frame_task.set_target(
-            mink.SE3.from_rotation_and_translation(mink.SO3.from_matrix(target[:3, :3]), target[:3, 3])
+            mink.SE3.from_rotation_and_translation(
+                mink.SO3.from_matrix(target[:3, :3]), target[:3, 3]
+            )
         )
         velocity = mink.solve_ik(
             self.configuration, self.tasks, dt, solver="daqp", damping=1e-3, limits=self.limits

@@ -26,6 +26,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+import numpy.typing as npt
 
 from lgrasp_env.exceptions import UnknownNameError
 from lgrasp_env.grasp import Grasp
@@ -73,7 +74,9 @@ def parse_stem(stem: str) -> tuple[str, int]:
     return parts[0], int(parts[1])
 
 
-def rectangles_to_rows(rectangles: np.ndarray | Sequence[Grasp], qualities=None) -> np.ndarray:
+def rectangles_to_rows(
+    rectangles: np.ndarray | Sequence[Grasp], qualities: npt.ArrayLike | None = None
+) -> np.ndarray:
     """(N, 5) ``(x, y, angle, w, h)`` or Grasps -> (N, 6) Grasp-Anything rows ``[q, x, y, w, h, θ°]``."""
     if len(rectangles) and isinstance(rectangles[0], Grasp):
         rects = np.stack([g.to_action() for g in rectangles]).astype(np.float64)  # type: ignore[union-attr]

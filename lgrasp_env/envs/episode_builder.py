@@ -36,7 +36,9 @@ def choose_objects(
     order = rng.permutation(len(rest))
     chosen = [first] + [rest[i] for i in order[: count - 1]]
     if count >= 2 and not _has_shared_attribute(chosen):
-        partners = [o for o in rest if o.category == first.category or set(o.colors) & set(first.colors)]
+        partners = [
+            o for o in rest if o.category == first.category or set(o.colors) & set(first.colors)
+        ]
         if partners:
             chosen[-1] = partners[int(rng.integers(len(partners)))]
     return tuple(chosen)
@@ -94,7 +96,10 @@ def settle(model, data, scene: CompiledScene) -> SettleReport:
             mujoco.mj_step(model, data)
         steps += check_every
         speed = max(
-            (float(np.max(np.abs(data.qvel[i.qvel_address : i.qvel_address + 6]))) for i in scene.instances),
+            (
+                float(np.max(np.abs(data.qvel[i.qvel_address : i.qvel_address + 6])))
+                for i in scene.instances
+            ),
             default=0.0,
         )
         if speed < SETTLE_SPEED and steps >= 4 * check_every:
@@ -117,8 +122,13 @@ def objects_on_table(data, scene: CompiledScene, arena: ArenaConfig) -> list[str
 
 
 def build_layout(
-    model, data, scene: CompiledScene, arena: ArenaConfig, rng: np.random.Generator,
-    touching_probability: float, max_attempts: int = 20,
+    model,
+    data,
+    scene: CompiledScene,
+    arena: ArenaConfig,
+    rng: np.random.Generator,
+    touching_probability: float,
+    max_attempts: int = 20,
 ) -> tuple[list[Placement], SettleReport]:
     """Place the scene's objects without interpenetration and settle them at rest."""
     import mujoco

@@ -13,8 +13,13 @@ from gymnasium import spaces
 from lgrasp_env.camera_model import CameraModel
 from lgrasp_env.control.executor_config import ExecutorConfig
 from lgrasp_env.envs import episode_builder as episodes
+from lgrasp_env.envs import episode_info
 from lgrasp_env.envs.grasp_verdict import Verdict, finite_state, judge, pad_contacts
-from lgrasp_env.envs.randomization import NominalAppearance, RandomizationConfig, apply_randomization
+from lgrasp_env.envs.randomization import (
+    NominalAppearance,
+    RandomizationConfig,
+    apply_randomization,
+)
 from lgrasp_env.exceptions import SceneError, UnknownNameError
 from lgrasp_env.grasp import Grasp, GraspPose
 from lgrasp_env.grasp_candidates import GraspCandidate, scene_candidates
@@ -84,7 +89,9 @@ class LangGraspEnv(gym.Env):
             {
                 "rgb": spaces.Box(0, 255, (height, width, 3), np.uint8),
                 "depth": spaces.Box(0.0, 100.0, (height, width), np.float32),
-                "instruction": spaces.Text(max_length=256, min_length=1, charset=INSTRUCTION_CHARSET),
+                "instruction": spaces.Text(
+                    max_length=256, min_length=1, charset=INSTRUCTION_CHARSET
+                ),
                 "intrinsics": spaces.Box(-1e5, 1e5, (3, 3), np.float64),
                 "extrinsics": spaces.Box(-100.0, 100.0, (4, 4), np.float64),
             }
@@ -112,21 +119,6 @@ class LangGraspEnv(gym.Env):
             height, width = self.image_size
             self._scene_renderer = SceneRenderer(self.builder.model, height, width)
         return self._scene_renderer
-
-    def _object_records(self) -> list[dict[str, Any]]:
-        return [
-            {
-                "instance": inst.instance,
-                "object_id": inst.model.id,
-                "name": inst.model.name,
-                "category": inst.model.category,
-                "colors": list(inst.model.colors),
-                "graspable": inst.model.graspable,
-                "segmentation_id": inst.body_id,
-                "position": [float(v) for v in self.data.xpos[inst.body_id]],
-            }
-            for inst in self.scene.instances
-        ]
 
     # -- Gymnasium API ---------------------------------------------------------------------
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
@@ -165,14 +157,17 @@ class LangGraspEnv(gym.Env):
         self.instruction = None
         self._render_for_candidates()
         candidates = [k for k, v in self.candidates.items() if any(c.clear for c in v)]
-        candidates = candidates or [k for k, v in self.candidates.items() if v] or list(self.candidates)
+        candidates = (
+            candidates or [k for k, v in self.candidates.items() if v] or list(self.candidates)
+        )
         self.instruction = episodes.choose_target(self.data, self.scene, rng, candidates)
         self.target_instance = self.instruction.target_instance
+        self.describe_seed = int(rng.integers(2**32))
         self.attempts = 0
         self._done = False
         self._reset_seconds = time.perf_counter() - start
         self._last_obs = self._observation_from_cache()
-        return self._observation_from_cache(), self._reset_info()
+        return self._observation_from_cache(), episode_info.reset_info(self)
 
     def _render_for_candidates(self) -> None:
         import mujoco
@@ -181,7 +176,9 @@ class LangGraspEnv(gym.Env):
         mujoco.mj_forward(self.scene.model, self.data)
         height, width = self.image_size
         self.rgb, self.depth = self._renderer().rgbd(self.data, CAMERA_NAME)
-        self.camera = CameraModel.from_mujoco(self.scene.model, self.data, CAMERA_NAME, width, height)
+        self.camera = CameraModel.from_mujoco(
+            self.scene.model, self.data, CAMERA_NAME, width, height
+        )
         self._timings["render"] = self._timings.get("render", 0.0) + time.perf_counter() - start
         self.candidates: dict[str, list[GraspCandidate]] = scene_candidates(
             self.scene.model,
@@ -199,34 +196,6 @@ class LangGraspEnv(gym.Env):
             "instruction": self.instruction.text,
             "intrinsics": self.camera.intrinsics.copy(),
             "extrinsics": self.camera.camera_to_world.copy(),
-        }
-
-    def _reset_info(self) -> dict[str, Any]:
-        target = self.scene.instance(self.target_instance)
-        expression = self.instruction.expression
-        return {
-            "objects": self._object_records(),
-            "target": target.model.id,
-            "target_instance": target.instance,
-            "target_name": target.model.name,
-            "instruction": self.instruction.text,
-            "instruction_meta": {
-                "template": self.instruction.template,
-                "expression_type": expression.type,
-                "expression": expression.text,
-                "noun": expression.noun,
-                "color": expression.color,
-                "relation": expression.relation,
-            },
-            "object_set": self.object_set.name,
-            "object_split": self.object_split,
-            "randomization": self.randomization_draw,
-            "timings": (
-                {"reset": self._reset_seconds, "render": self._timings.get("render", 0.0)}
-                if self.report_timings
-                else {}
-            ),
-            "physics_steps": int(self._timings["reset_physics_steps"]),
         }
 
     def _parse_action(self, action) -> tuple[LiftedGrasp | None, Any]:
@@ -250,7 +219,11 @@ class LangGraspEnv(gym.Env):
 
         if getattr(self, "_executor_data", None) is not self.data:
             self._grasp_executor = GraspExecutor(
-                self.scene.model, self.data, self.builder.robot_model, TABLE_GEOM, self.executor_config
+                self.scene.model,
+                self.data,
+                self.builder.robot_model,
+                TABLE_GEOM,
+                self.executor_config,
             )
             self._executor_data = self.data
         if not hasattr(self, "_via_qpos"):
@@ -298,7 +271,9 @@ class LangGraspEnv(gym.Env):
         else:
             executor = self._executor()
             executor.on_control_step = self._grab_frame if self.render_mode else None
-            start_heights = {i.instance: float(data.xpos[i.body_id][2]) for i in self.scene.instances}
+            start_heights = {
+                i.instance: float(data.xpos[i.body_id][2]) for i in self.scene.instances
+            }
             top = self._scene_top()
             pregrasp = max(
                 cfg.pregrasp_height,
@@ -308,59 +283,35 @@ class LangGraspEnv(gym.Env):
 
             def on_phase_end(phase: str) -> None:
                 if phase == "close":
-                    held["after_close"] = all(pad_contacts(model, data, self.scene)[self.target_instance])
+                    held["after_close"] = all(
+                        pad_contacts(model, data, self.scene)[self.target_instance]
+                    )
 
-            execution = executor.execute(lifted.pose, lifted.opening, pregrasp, self._via_qpos, on_phase_end)
+            execution = executor.execute(
+                lifted.pose, lifted.opening, pregrasp, self._via_qpos, on_phase_end
+            )
             if execution.failure is not None:
                 verdict = Verdict(False, execution.failure, None, 0.0)
             elif not finite_state(data):
                 verdict = Verdict(False, "physics_error", None, 0.0)
             else:
-                verdict = judge(model, data, self.scene, self.target_instance, start_heights, held["after_close"])
+                verdict = judge(
+                    model,
+                    data,
+                    self.scene,
+                    self.target_instance,
+                    start_heights,
+                    held["after_close"],
+                )
         terminated = verdict.success or self.attempts >= self.max_attempts
         self._done = terminated
-        info = self._step_info(verdict, lifted, parsed, execution, invalid, time.perf_counter() - start)
+        info = episode_info.step_info(
+            self, verdict, lifted, parsed, execution, invalid, time.perf_counter() - start
+        )
         if not terminated:
             self._retreat()
         obs = {k: (v.copy() if isinstance(v, np.ndarray) else v) for k, v in self._last_obs.items()}
         return obs, float(verdict.success), terminated, False, info
-
-    def _step_info(self, verdict, lifted, parsed, execution, invalid, seconds) -> dict[str, Any]:
-        timings = {"step": seconds, "render": 0.0}
-        warnings: dict[str, int] = {}
-        phases: dict[str, float] = {}
-        detail = invalid or ""
-        if execution is not None:
-            timings.update(ik=execution.ik_seconds, physics=execution.physics_seconds)
-            timings["physics_steps"] = execution.physics_steps
-            warnings, phases = execution.warnings, execution.phase_times
-            detail = execution.detail or detail
-        timings["total"] = seconds + self._reset_seconds
-        target = self.scene.instance(self.target_instance)
-        position = lifted.pose[:3, 3]
-        from lgrasp_env.scene.object_placement import matrix_to_quat
-
-        return {
-            "success": bool(verdict.success),
-            "failure_reason": verdict.failure_reason,
-            "failure_detail": detail,
-            "target": target.model.id,
-            "target_instance": target.instance,
-            "target_name": target.model.name,
-            "lifted_object": verdict.lifted_object,
-            "target_rise": verdict.target_rise,
-            "executed_pose": {
-                "position": [float(v) for v in position],
-                "quaternion": [float(v) for v in matrix_to_quat(lifted.pose[:3, :3])],
-                "opening": float(lifted.opening),
-            },
-            "action": [float(v) for v in parsed.to_action()],
-            "attempt": self.attempts,
-            "phase_times": phases,
-            "physics_steps": int(timings.pop("physics_steps", 0)),
-            "timings": timings if self.report_timings else {},
-            "warnings": warnings,
-        }
 
     def _retreat(self) -> None:
         """Between attempts: open, drop whatever is held, return to the observe pose."""
@@ -398,34 +349,7 @@ class LangGraspEnv(gym.Env):
 
     def describe_scene(self) -> list[dict[str, Any]]:
         """Per graspable object: a unique instruction and all its gt rectangles (pixels)."""
-        from lgrasp_env.language.instruction_templates import make_instruction
-        from lgrasp_env.language.referring_expression import choose_expression
-
-        infos = episodes.scene_object_infos(self.data, self.scene)
-        rng = np.random.default_rng(int(self.np_random.integers(2**32)))
-        records = []
-        for inst in self.scene.instances:
-            rectangles = [c.rectangle for c in self.candidates.get(inst.instance, [])]
-            if not rectangles:
-                continue
-            if inst.instance == self.target_instance:
-                instruction = self.instruction
-            else:
-                info = next(i for i in infos if i.instance == inst.instance)
-                expression = choose_expression(info, infos, rng)
-                if expression is None:
-                    continue
-                instruction = make_instruction(expression, inst.instance, rng)
-            records.append(
-                {
-                    "instance": inst.instance,
-                    "object_id": inst.model.id,
-                    "name": inst.model.name,
-                    "instruction": instruction.text,
-                    "rectangles": rectangles,
-                }
-            )
-        return records
+        return episode_info.describe_scene(self)
 
     def segmentation(self) -> np.ndarray:
         """Body id per pixel of the current observation (``info["objects"][i]["segmentation_id"]``)."""
@@ -436,4 +360,3 @@ class LangGraspEnv(gym.Env):
             self._scene_renderer.close()
             self._scene_renderer = None
         super().close()
-

@@ -77,9 +77,7 @@ def apply_randomization(
         model.light_diffuse[lights] = np.clip(nominal.light_diffuse * scale, 0.0, 1.0)
         drawn["light_scale"] = scale.ravel().tolist()
     if config.camera_jitter:
-        model.cam_pos[camera] = nominal.camera_pos + rng.normal(
-            0.0, config.camera_position_std, 3
-        )
+        model.cam_pos[camera] = nominal.camera_pos + rng.normal(0.0, config.camera_position_std, 3)
         axis = rng.normal(size=3)
         axis /= np.linalg.norm(axis)
         angle = np.radians(rng.normal(0.0, config.camera_angle_std_deg))

@@ -118,5 +118,7 @@ def choose_expression(
     options = unique_expressions(target, scene)
     if not options:
         return None
-    weights = np.array([3.0 if e.type == "name" and e.noun == target.names[0] else 1.0 for e in options])
+    weights = np.array(
+        [3.0 if e.type == "name" and e.noun == target.names[0] else 1.0 for e in options]
+    )
     return options[int(rng.choice(len(options), p=weights / weights.sum()))]

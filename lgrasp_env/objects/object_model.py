@@ -139,7 +139,9 @@ def add_object_to_body(spec, body, obj: ObjectModel, prefix: str) -> None:
     if obj.visual.texture_file is not None:
         texture_name = f"{prefix}texture"
         spec.add_texture(
-            name=texture_name, type=mujoco.mjtTexture.mjTEXTURE_2D, file=str(obj.visual.texture_file)
+            name=texture_name,
+            type=mujoco.mjtTexture.mjTEXTURE_2D,
+            file=str(obj.visual.texture_file),
         )
         material.rgba = [1.0, 1.0, 1.0, 1.0]
         material.textures[mujoco.mjtTextureRole.mjTEXROLE_RGB] = texture_name
@@ -189,4 +191,3 @@ def add_object_to_body(spec, body, obj: ObjectModel, prefix: str) -> None:
             density=0.0,
             mass=0.0,
         )
-

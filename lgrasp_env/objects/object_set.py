@@ -37,7 +37,9 @@ class ObjectSet:
         for obj in self.objects:
             if obj.id == object_id:
                 return obj
-        raise UnknownNameError(f"object in set {self.name!r}", object_id, [o.id for o in self.objects])
+        raise UnknownNameError(
+            f"object in set {self.name!r}", object_id, [o.id for o in self.objects]
+        )
 
 
 ObjectSetFactory = Callable[..., ObjectSet]
@@ -69,8 +71,6 @@ def _register_builtin_sets() -> None:
 
         register_object_set("primitives", make_primitive_set)
     if "scanned" not in _FACTORIES:
-        try:
-            from lgrasp_env.objects.scanned import make_scanned_set
-        except ImportError:  # the scanned-object pipeline is optional at this stage
-            return
+        from lgrasp_env.objects.scanned import make_scanned_set
+
         register_object_set("scanned", make_scanned_set)

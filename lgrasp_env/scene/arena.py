@@ -27,7 +27,7 @@ def add_arena(spec, config: ArenaConfig) -> None:
 
     spec.visual.global_.offwidth = max(640, config.image_size[1])
     spec.visual.global_.offheight = max(480, config.image_size[0])
-    spec.visual.quality.shadowsize = 2048
+    spec.visual.quality.shadowsize = 1024  # software GL: shadow maps dominate render time
     spec.visual.headlight.ambient = [0.2, 0.2, 0.2]
     spec.visual.headlight.diffuse = [0.15, 0.15, 0.15]
     spec.visual.headlight.specular = [0.0, 0.0, 0.0]

@@ -75,7 +75,9 @@ def sample_placements(
     cx, cy = arena.workspace_center
     hx, hy = arena.workspace_half_size
     pose_indices = [_sample_pose_index(obj, rng) for obj in objects]
-    radii = [footprint_radius(o, o.resting_poses[i]) for o, i in zip(objects, pose_indices, strict=True)]
+    radii = [
+        footprint_radius(o, o.resting_poses[i]) for o, i in zip(objects, pose_indices, strict=True)
+    ]
     placed: dict[int, Placement] = {}
     # Largest footprints first: greedy packing fails far less often that way.
     for index in sorted(range(len(objects)), key=lambda i: -radii[i]):
@@ -108,7 +110,10 @@ def sample_placements(
         quat = quat_multiply(yaw_quat, pose.quat)
         z = pose.height + 0.002  # a hair above the table; the settle step drops it
         placed[index] = Placement(
-            pose_index, (x, y, z), tuple(quat / np.linalg.norm(quat)), radius  # type: ignore[arg-type]
+            pose_index,
+            (x, y, z),
+            tuple(quat / np.linalg.norm(quat)),
+            radius,  # type: ignore[arg-type]
         )
     placements = [placed[i] for i in range(len(objects))]
     return placements

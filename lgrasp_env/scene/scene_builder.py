@@ -65,7 +65,9 @@ class SceneBuilder:
         self._add_keyframes(robot_spec, 0)
         self.robot_model = robot_spec.compile()  # robot + arena only: the IK model
         for index, obj in enumerate(self.objects):
-            body = spec.worldbody.add_body(name=f"object/{obj.id}", pos=list(parking_position(index)))
+            body = spec.worldbody.add_body(
+                name=f"object/{obj.id}", pos=list(parking_position(index))
+            )
             body.add_freejoint(name=f"object/{obj.id}/joint")
             add_object_to_body(spec, body, obj, prefix=f"object/{obj.id}/")
         self._add_keyframes(spec, len(self.objects))

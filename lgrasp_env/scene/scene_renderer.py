@@ -38,7 +38,13 @@ class SceneRenderer:
 
         self._gl.make_current()
         mujoco.mjv_updateScene(
-            self.model, data, self._option, self._perturb, camera, mujoco.mjtCatBit.mjCAT_ALL, self._scene
+            self.model,
+            data,
+            self._option,
+            self._perturb,
+            camera,
+            mujoco.mjtCatBit.mjCAT_ALL,
+            self._scene,
         )
         mujoco.mjr_render(self._rect, self._scene, self._context)
 

@@ -21,6 +21,7 @@ from policies.models.mambavision import MambaVision, backbone_config
 from policies.models.selective_scan import ScanMode
 
 FUSION_MODES = ("hierarchical", "last")
+HEAD_TYPES = ("grconvnet", "bilinear")
 
 
 @dataclass(frozen=True)
@@ -35,6 +36,9 @@ class GraspMambaConfig:
     """Channels F of every fused map."""
     fusion: Literal["hierarchical", "last"] = "hierarchical"
     """hierarchical: text at every stage; last: text at the last stage only (ablation)."""
+    head: Literal["grconvnet", "bilinear"] = "grconvnet"
+    """grconvnet: transposed-conv decoder; bilinear: ToolRGS's upsample + 3x3 convs, which
+    halves a CPU training step at 224 (the 9x9 transposed conv at full size dominates)."""
     dropout: float = 0.1
     """Dropout before each output head."""
     scan_mode: ScanMode = "auto"
@@ -95,6 +99,27 @@ class GraspHead(nn.Module):
         return GraspMaps(*maps)
 
 
+class BilinearGraspHead(nn.Module):
+    """ToolRGS's head: bilinear x2, Conv3x3-BN-GELU, bilinear to H, Conv3x3-BN-GELU, 1x1 heads."""
+
+    def __init__(self, in_channels: int, dropout: float = 0.1):
+        super().__init__()
+        self.conv1 = nn.Sequential(
+            nn.Conv2d(in_channels, 32, 3, padding=1, bias=False), nn.BatchNorm2d(32), nn.GELU()
+        )
+        self.conv2 = nn.Sequential(
+            nn.Conv2d(32, 32, 3, padding=1, bias=False), nn.BatchNorm2d(32), nn.GELU()
+        )
+        self.dropout = nn.Dropout(dropout)
+        self.outputs = nn.Conv2d(32, 4, 1)  # pos, cos, sin, width
+
+    def forward(self, x: torch.Tensor, size: tuple[int, int]) -> GraspMaps:
+        half = (size[0] // 2, size[1] // 2)
+        x = self.conv1(F.interpolate(x, size=half, mode="bilinear", align_corners=False))
+        x = self.conv2(F.interpolate(x, size=size, mode="bilinear", align_corners=False))
+        return GraspMaps(*self.outputs(self.dropout(x)).split(1, dim=1))
+
+
 class GraspMamba(nn.Module):
     """``forward(image (B, C, H, W), text (B, text_dim)) -> GraspMaps``; H, W multiples of 32."""
 
@@ -103,6 +128,8 @@ class GraspMamba(nn.Module):
         config = config or GraspMambaConfig()
         if config.fusion not in FUSION_MODES:
             raise UnknownNameError("GraspMamba fusion", config.fusion, FUSION_MODES)
+        if config.head not in HEAD_TYPES:
+            raise UnknownNameError("GraspMamba head", config.head, HEAD_TYPES)
         self.config = config
         bb = backbone_config(config.backbone)
         self.backbone = MambaVision(bb, in_chans=config.in_channels, scan_mode=config.scan_mode)
@@ -116,7 +143,8 @@ class GraspMamba(nn.Module):
         self.top_down = nn.ModuleList(
             nn.Conv2d(config.fusion_dim, config.fusion_dim, 3, padding=1) for _ in bb.channels[1:]
         )
-        self.head = GraspHead(config.fusion_dim, config.dropout)
+        head_cls = GraspHead if config.head == "grconvnet" else BilinearGraspHead
+        self.head = head_cls(config.fusion_dim, config.dropout)
 
     def config_dict(self) -> dict:
         return asdict(self.config)

@@ -8,7 +8,6 @@ MambaVisionMixer and last half self-attention, with a strided conv between stage
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -16,8 +15,10 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
-from lgrasp_env.exceptions import AssetError, UnknownNameError
-from policies.models.selective_scan import ScanMode, selective_scan
+from lgrasp_env.exceptions import UnknownNameError
+from policies.models.mambavision_mixer import MambaVisionMixer
+from policies.models.mambavision_weights import load_pretrained_backbone, read_backbone_state_dict
+from policies.models.selective_scan import ScanMode
 
 
 @dataclass(frozen=True)
@@ -109,53 +110,6 @@ class ConvBlock(nn.Module):
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         y = self.norm2(self.conv2(self.act1(self.norm1(self.conv1(x)))))
         return x + self.drop_path(y)
-
-
-class MambaVisionMixer(nn.Module):
-    """Mamba mixer with a non-causal conv and an ungated SSM half concatenated to a conv half."""
-
-    def __init__(
-        self, d_model: int, d_state: int = 8, d_conv: int = 3, scan_mode: ScanMode = "auto"
-    ):
-        super().__init__()
-        self.d_inner = d_model  # expand = 1
-        self.half = self.d_inner // 2
-        self.dt_rank = math.ceil(d_model / 16)
-        self.d_state = d_state
-        self.scan_mode: ScanMode = scan_mode
-        self.in_proj = nn.Linear(d_model, self.d_inner, bias=False)
-        self.x_proj = nn.Linear(self.half, self.dt_rank + 2 * d_state, bias=False)
-        self.dt_proj = nn.Linear(self.dt_rank, self.half, bias=True)
-        a = torch.arange(1, d_state + 1, dtype=torch.float32).repeat(self.half, 1)
-        self.A_log = nn.Parameter(torch.log(a))
-        self.D = nn.Parameter(torch.ones(self.half))
-        self.out_proj = nn.Linear(self.d_inner, d_model, bias=False)
-        self.conv1d_x = nn.Conv1d(self.half, self.half, d_conv, groups=self.half, bias=False)
-        self.conv1d_z = nn.Conv1d(self.half, self.half, d_conv, groups=self.half, bias=False)
-
-    def forward(self, tokens: torch.Tensor) -> torch.Tensor:
-        _, length, _ = tokens.shape
-        x, z = self.in_proj(tokens).transpose(1, 2).chunk(2, dim=1)  # (B', h, L) each
-        x = F.silu(F.conv1d(x, self.conv1d_x.weight, padding="same", groups=self.half))
-        z = F.silu(F.conv1d(z, self.conv1d_z.weight, padding="same", groups=self.half))
-        x_dbl = self.x_proj(x.transpose(1, 2))  # (B', L, R + 2N)
-        dt, b, c = torch.split(x_dbl, [self.dt_rank, self.d_state, self.d_state], dim=-1)
-        # dt_proj adds its bias and the scan adds it again: the official double bias (MambaVision
-        # issue #32), kept so pretrained checkpoints behave as trained.
-        delta = self.dt_proj(dt).transpose(1, 2)
-        y = selective_scan(
-            x,
-            delta,
-            -torch.exp(self.A_log.float()),
-            b.transpose(1, 2),
-            c.transpose(1, 2),
-            self.D.float(),
-            delta_bias=self.dt_proj.bias.float(),
-            delta_softplus=True,
-            mode=self.scan_mode,
-        )
-        assert y.shape[-1] == length
-        return self.out_proj(torch.cat([y, z], dim=1).transpose(1, 2))
 
 
 class Attention(nn.Module):
@@ -327,6 +281,17 @@ class MambaVision(nn.Module):
         return load_pretrained_backbone(self, path)
 
 
+__all__ = [
+    "BACKBONE_CONFIGS",
+    "MambaVision",
+    "MambaVisionConfig",
+    "MambaVisionMixer",
+    "backbone_config",
+    "load_pretrained_backbone",
+    "read_backbone_state_dict",
+]
+
+
 def _init_weights(m: nn.Module) -> None:
     # The official _init_weights runs after construction and resets every Linear, dt_proj
     # included, so a fresh model starts with a zero dt bias.
@@ -337,48 +302,3 @@ def _init_weights(m: nn.Module) -> None:
     elif isinstance(m, nn.LayerNorm):
         nn.init.ones_(m.weight)
         nn.init.zeros_(m.bias)
-
-
-def read_backbone_state_dict(path: str | Path) -> dict[str, torch.Tensor]:
-    """Official checkpoint keys with wrappers stripped (``.pth.tar`` or HF ``model.safetensors``)."""
-    path = Path(path)
-    if not path.is_file():
-        raise AssetError(
-            f"MambaVision weights file not found: {path} (expected a .pth.tar from "
-            "NVlabs/MambaVision or a Hugging Face model.safetensors)"
-        )
-    if path.suffix == ".safetensors":
-        from safetensors.torch import load_file
-
-        raw = load_file(str(path))
-        prefix = "model."
-    else:
-        raw = torch.load(path, map_location="cpu", weights_only=False)
-        if isinstance(raw, dict) and "state_dict" in raw:
-            raw = raw["state_dict"]
-        elif isinstance(raw, dict) and "model" in raw:
-            raw = raw["model"]
-        prefix = None
-    state: dict[str, torch.Tensor] = {}
-    for key, value in raw.items():
-        for wrapper in ("module.", "encoder.") if prefix is None else (prefix,):
-            if key.startswith(wrapper):
-                key = key[len(wrapper) :]
-        state[key] = value
-    return state
-
-
-def load_pretrained_backbone(model: MambaVision, path: str | Path) -> list[str]:
-    """Load ``path`` into ``model`` (strict=False), skipping ``norm.*``/``head.*`` and keys
-    whose shape differs (e.g. a 4-channel stem). Returns the model keys left at their init."""
-    state = read_backbone_state_dict(path)
-    own = model.state_dict()
-    usable = {
-        k: v
-        for k, v in state.items()
-        if not k.startswith(("norm.", "head.")) and k in own and own[k].shape == v.shape
-    }
-    if not usable:
-        raise AssetError(f"{path} holds no MambaVision backbone keys (saw e.g. {list(state)[:3]})")
-    model.load_state_dict(usable, strict=False)
-    return sorted(k for k in own if k not in usable)

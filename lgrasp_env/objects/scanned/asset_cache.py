@@ -95,6 +95,14 @@ class AssetCache:
             if pid.isdigit() and not _alive(int(pid)):
                 shutil.rmtree(tmp, ignore_errors=True)
 
+    def prune(self, object_id: str, keep_key: str) -> list[Path]:
+        """Delete entries of ``object_id`` built with other inputs or parameters."""
+        keep = self.entry(object_id, keep_key)
+        stale = [p for p in self.entries() if p != keep and p.name.rsplit("-", 1)[0] == object_id]
+        for path in stale:
+            shutil.rmtree(path, ignore_errors=True)
+        return stale
+
     def entries(self) -> list[Path]:
         """Complete entries (temporary folders excluded)."""
         if not self.root.is_dir():

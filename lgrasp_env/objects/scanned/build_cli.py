@@ -7,7 +7,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from lgrasp_env.objects.scanned.asset_cache import AssetCache
-from lgrasp_env.objects.scanned.object_builder import BuildConfig
+from lgrasp_env.objects.scanned.object_builder import BuildConfig, cache_key
 from lgrasp_env.objects.scanned.scanned_set import build_objects, object_folders, resolve_root
 
 
@@ -23,6 +23,8 @@ class Args:
     """Objects built in parallel."""
     rebuild: bool = False
     """Ignore cached entries and build again."""
+    prune: bool = True
+    """Delete superseded cache entries (older inputs or parameters) of the built objects."""
     only: tuple[str, ...] = ()
     """Build only these object ids."""
     build: BuildConfig = field(default_factory=BuildConfig)
@@ -49,7 +51,15 @@ def main(args: Args) -> None:
         )
     total = time.perf_counter() - start
     cached = sum(r.cached for r in rows)
-    print(f"{len(rows)} objects ({cached} from cache) in {total:.2f} s; cache: {cache.root}")
+    graspable = sum(r.validated > 0 for r in rows)
+    print(
+        f"{len(rows)} objects ({cached} from cache, {graspable} graspable) in {total:.2f} s; "
+        f"cache: {cache.root}"
+    )
+    if args.prune:
+        for folder in folders:
+            for path in cache.prune(folder.name, cache_key(folder, args.build)):
+                print(f"removed superseded {path.name}")
 
 
 if __name__ == "__main__":

@@ -57,8 +57,9 @@ class BuildConfig:
     """Simulated grasp check."""
     validate: bool = True
     """Validate candidates in MuJoCo (False: keep every antipodal candidate)."""
-    density: float = 400.0
-    """kg/m^3 for the mass when meta.json gives none (packaged food is 200–1000)."""
+    density: float = 250.0
+    """kg/m^3 for the mass when meta.json gives none: packages are partly air (YCB's cracker
+    box is ~200, its cans ~1000), and the simulated 2F-85 drops a solid-density cracker box."""
     max_settle_tilt_deg: float = 10.0
     """A resting pose that tips over by more than this when dropped is discarded."""
     seed: int = 0

@@ -1,0 +1,74 @@
+"""Env options: 6-DoF pose actions, several attempts, third-person rendering and video."""
+
+from __future__ import annotations
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+from policies.oracle_policy import OraclePolicy
+
+
+def test_pose_action_mode_executes_the_oracle_pose():
+    env = gym.make("LangGrasp-Single-v0", action_mode="pose")
+    assert env.action_space.shape == (8,)
+    obs, info = env.reset(seed=1)
+    policy = OraclePolicy()
+    policy.reset(env)
+    action = policy.act(obs)
+    assert action.shape == (8,)
+    _, _, terminated, _, step = env.step(action)
+    assert terminated and step["success"], step
+    assert np.allclose(step["executed_pose"]["position"], action[:3], atol=1e-6)
+    with pytest.raises(ValueError, match="quaternion"):
+        env.reset(seed=1)
+        env.step(np.array([0.5, 0.0, 0.05, 0.0, 0.0, 0.0, 0.0, 0.04], dtype=np.float32))
+    env.close()
+
+
+def test_second_attempt_after_a_miss():
+    env = gym.make("LangGrasp-Single-v0", max_attempts=2)
+    obs, info = env.reset(seed=2)
+    unwrapped = env.unwrapped
+    target = unwrapped.grasp_candidates()[0].rectangle
+    x = target.x + 60 if target.x < 112 else target.x - 60
+    obs, _, terminated, _, step = env.step([x, target.y, target.angle, target.width, target.height])
+    assert not terminated and step["failure_reason"] == "missed" and step["attempt"] == 1
+    policy = OraclePolicy()
+    policy.reset(env)
+    _, reward, terminated, _, step = env.step(policy.act(obs))
+    assert terminated and reward == 1.0 and step["attempt"] == 2
+    env.close()
+
+
+def test_render_modes():
+    env = gym.make("LangGrasp-Single-v0", render_mode="rgb_array_list")
+    obs, _ = env.reset(seed=0)
+    frames = env.render()
+    assert len(frames) == 1 and frames[0].ndim == 3
+    policy = OraclePolicy()
+    policy.reset(env)
+    env.step(policy.act(obs))
+    frames = env.render()
+    assert len(frames) > 50  # the executed motion, for RecordVideo
+    assert not np.array_equal(frames[0], frames[-1])
+    env.close()
+
+
+def test_record_video_writes_the_executed_motion(tmp_path):
+    pytest.importorskip("moviepy")
+    from gymnasium.wrappers import RecordVideo
+
+    env = RecordVideo(
+        gym.make("LangGrasp-Single-v0", render_mode="rgb_array_list"),
+        video_folder=str(tmp_path),
+        episode_trigger=lambda episode: True,
+        disable_logger=True,
+    )
+    obs, _ = env.reset(seed=0)
+    policy = OraclePolicy()
+    policy.reset(env)
+    env.step(policy.act(obs))
+    env.close()
+    videos = list(tmp_path.glob("*.mp4"))
+    assert videos and videos[0].stat().st_size > 10_000

@@ -18,6 +18,7 @@ from lgrasp_env.scene.scene_builder import CompiledScene, ObjectInstance
 MAX_AXIS_TILT = 0.26  # |z| of the closing axis: about 15° from horizontal for a top-down pick
 FINGER_THICKNESS = 0.024  # finger (pad + follower link) footprint along the closing axis (m)
 FINGER_CLEARANCE = 0.008  # free space wanted beyond the opening margin (m)
+MIN_SIDE_GAP = 0.006  # open fingers must clear each side of the object by this much (m)
 PALM_RADIUS = 0.045  # the 2F-85 body seen from above (m)
 PALM_ABOVE_TCP = 0.11  # height of the palm's lower face above the TCP (m)
 
@@ -54,6 +55,8 @@ def fingers_clear(
     centre, closing, across = pose[:3, 3], pose[:3, 1], pose[:3, 0]
     bottom = centre[2] - f85.FINGERTIP_BELOW_TCP
     half_open = min(lifted.opening + opening_margin, f85.MAX_OPENING) / 2
+    if half_open - lifted.opening / 2 < MIN_SIDE_GAP:
+        return False  # too wide for the open gripper to come down around it reliably
     top = 1.0
     for side in (-1.0, 1.0):
         for along in half_open + np.linspace(FINGER_CLEARANCE / 2, FINGER_THICKNESS, 4):

@@ -53,15 +53,28 @@ class GraspExecutor:
         self.gripper_actuator = model.actuator(gripper_name(f85.ACTUATOR)).id
         self.site_id = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SITE, tcp_site_name())
         self.substeps = max(1, round(config.control_dt / model.opt.timestep))
+        # Velocity feed-forward for the position servos (force = kp (ctrl - q) - kv qdot):
+        # commanding q + (kv / kp) qdot removes their steady tracking lag, which otherwise
+        # drags the fingers sideways into the object while descending.
+        kp = model.actuator_gainprm[self.arm_actuators, 0]
+        kv = -model.actuator_biasprm[self.arm_actuators, 2]
+        self.servo_lead = kv / kp
         self._result = ExecutionResult()
         self.on_control_step: Callable[[], None] | None = None  # e.g. a video frame grabber
 
     # -- low level ------------------------------------------------------------------------
-    def _advance(self, arm_command: np.ndarray, gripper_ctrl: float, steps: int) -> bool:
+    def _advance(
+        self,
+        arm_command: np.ndarray,
+        gripper_ctrl: float,
+        steps: int,
+        arm_velocity: np.ndarray | None = None,
+    ) -> bool:
         """Hold a command for ``steps`` physics steps; False on a physics warning."""
         import mujoco
 
-        self.data.ctrl[self.arm_actuators] = arm_command
+        lead = 0.0 if arm_velocity is None else self.servo_lead * arm_velocity
+        self.data.ctrl[self.arm_actuators] = arm_command + lead
         self.data.ctrl[self.gripper_actuator] = gripper_ctrl
         start = time.perf_counter()
         for _ in range(steps):
@@ -104,7 +117,9 @@ class GraspExecutor:
         steps = max(1, round(duration / self.config.control_dt))
         for k in range(1, steps + 1):
             q = q_start + (q_goal - q_start) * _min_jerk(k / steps)
-            if not self._advance(q, gripper_ctrl, self.substeps):
+            s = k / steps
+            velocity = (q_goal - q_start) * (30 * s**2 - 60 * s**3 + 30 * s**4) / duration
+            if not self._advance(q, gripper_ctrl, self.substeps, velocity):
                 return False
         self._result.phase_times[phase] = self._result.phase_times.get(phase, 0.0) + (
             steps * self.config.control_dt
@@ -137,9 +152,9 @@ class GraspExecutor:
         for k in range(1, steps + 1):
             target[:3, 3] = start[:3, 3] + (goal[:3, 3] - start[:3, 3]) * _min_jerk(k / steps)
             t0 = time.perf_counter()
-            self.ik.step(target, self.config.control_dt)
+            velocity = self.ik.step(target, self.config.control_dt)
             self._result.ik_seconds += time.perf_counter() - t0
-            if not self._advance(self.ik.q[:7], gripper_ctrl, self.substeps):
+            if not self._advance(self.ik.q[:7], gripper_ctrl, self.substeps, velocity[:7]):
                 return False
         self._result.phase_times[phase] = steps * self.config.control_dt
         return True

@@ -63,8 +63,9 @@ class IKSolver:
     def set_q(self, q: np.ndarray) -> None:
         self.configuration.update(np.asarray(q, dtype=np.float64))
 
-    def step(self, target: np.ndarray, dt: float) -> None:
-        """One differential-IK step of length ``dt`` towards a 4×4 world pose of the TCP."""
+    def step(self, target: np.ndarray, dt: float) -> np.ndarray:
+        """One differential-IK step of length ``dt`` towards a 4×4 world pose of the TCP;
+        returns the joint velocity it integrated."""
         import mink
 
         self.frame_task.set_target(
@@ -76,6 +77,7 @@ class IKSolver:
             self.configuration, self.tasks, dt, solver="daqp", damping=1e-3, limits=self.limits
         )
         self.configuration.integrate_inplace(velocity, dt)
+        return velocity
 
     def error(self, target: np.ndarray) -> tuple[float, float]:
         return pose_error(self.model, self.configuration.data, self.site_id, target)

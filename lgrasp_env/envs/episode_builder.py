@@ -139,7 +139,9 @@ def build_layout(
         mujoco.mj_resetData(model, data)
         set_robot_observe(model, data)
         try:
-            placements = sample_placements(objects, arena, rng, touching_probability)
+            placements = sample_placements(
+                objects, arena, rng, touching_probability, graspable_poses_only=len(objects) == 1
+            )
         except SceneError as error:
             problems = [str(error)]
             continue

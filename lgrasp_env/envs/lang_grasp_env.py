@@ -22,8 +22,9 @@ from lgrasp_env.envs.randomization import (
 )
 from lgrasp_env.exceptions import SceneError, UnknownNameError
 from lgrasp_env.grasp import Grasp, GraspPose
-from lgrasp_env.grasp_candidates import GraspCandidate, scene_candidates
+from lgrasp_env.grasp_candidates import MIN_SIDE_GAP, GraspCandidate, scene_candidates
 from lgrasp_env.grasp_projection import LiftedGrasp, lift_rectangle
+from lgrasp_env.objects.object_model import without_grasps_wider_than
 from lgrasp_env.objects.object_set import ObjectSet, load_object_set
 from lgrasp_env.robots import robotiq_2f85_constants as f85
 from lgrasp_env.scene.arena import CAMERA_NAME
@@ -80,7 +81,12 @@ class LangGraspEnv(gym.Env):
         else:
             self.object_set = load_object_set(object_set)
         self.object_split = object_split
-        self.object_pool = self.object_set.select(object_split)
+        # Labels the open 2F-85 cannot straddle with MIN_SIDE_GAP to spare are dropped here,
+        # for every object set, so the oracle's targets are executable.
+        widest = f85.MAX_OPENING - 2 * MIN_SIDE_GAP
+        self.object_pool = tuple(
+            without_grasps_wider_than(o, widest) for o in self.object_set.select(object_split)
+        )
         if not any(o.graspable for o in self.object_pool):
             raise UnknownNameError("object split with graspable objects", object_split, ["all"])
 

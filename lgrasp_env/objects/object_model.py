@@ -191,3 +191,15 @@ def add_object_to_body(spec, body, obj: ObjectModel, prefix: str) -> None:
             density=0.0,
             mass=0.0,
         )
+
+
+def without_grasps_wider_than(obj: ObjectModel, max_opening: float) -> ObjectModel:
+    """A copy keeping only grasps the gripper can open around with room to spare; an object
+    left without any becomes clutter-only (``graspable`` False)."""
+    from dataclasses import replace
+
+    poses = tuple(
+        replace(pose, grasps=tuple(g for g in pose.grasps if g.opening <= max_opening))
+        for pose in obj.resting_poses
+    )
+    return replace(obj, resting_poses=poses)

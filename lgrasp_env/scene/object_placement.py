@@ -55,8 +55,10 @@ def footprint_radius(obj: ObjectModel, pose: RestingPose) -> float:
     return float(np.max(np.linalg.norm(rotated[:, :2], axis=1)))
 
 
-def _sample_pose_index(obj: ObjectModel, rng: np.random.Generator) -> int:
+def _sample_pose_index(obj: ObjectModel, rng: np.random.Generator, graspable_only: bool) -> int:
     weights = np.array([p.probability for p in obj.resting_poses], dtype=np.float64)
+    if graspable_only and obj.graspable:
+        weights *= np.array([bool(p.grasps) for p in obj.resting_poses], dtype=np.float64)
     return int(rng.choice(len(weights), p=weights / weights.sum()))
 
 
@@ -66,15 +68,17 @@ def sample_placements(
     rng: np.random.Generator,
     touching_probability: float = 0.0,
     max_tries: int = 200,
+    graspable_poses_only: bool = False,
 ) -> list[Placement]:
     """Poses for ``objects`` inside the workspace with disjoint footprints.
 
     With ``touching_probability`` > 0 an object is, with that probability, placed right
-    next to one already placed (footprints just touching), so clutter has contacts.
+    next to one already placed (footprints just touching), so clutter has contacts. With
+    ``graspable_poses_only`` a graspable object only takes resting poses that have grasps.
     """
     cx, cy = arena.workspace_center
     hx, hy = arena.workspace_half_size
-    pose_indices = [_sample_pose_index(obj, rng) for obj in objects]
+    pose_indices = [_sample_pose_index(obj, rng, graspable_poses_only) for obj in objects]
     radii = [
         footprint_radius(o, o.resting_poses[i]) for o, i in zip(objects, pose_indices, strict=True)
     ]

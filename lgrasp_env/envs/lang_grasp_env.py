@@ -142,7 +142,7 @@ class LangGraspEnv(gym.Env):
             self._nominal = NominalAppearance.read(model)
         self.randomization_draw = apply_randomization(model, self._nominal, self.randomization, rng)
         touching = 0.0 if self.scene_kind == "single" else 0.5
-        while True:
+        for draw in range(30):
             if self.scene_kind == "single":
                 graspable = [o for o in self.object_pool if o.graspable]
                 objects = (graspable[int(rng.integers(len(graspable)))],)
@@ -155,9 +155,11 @@ class LangGraspEnv(gym.Env):
                 )
                 break
             except SceneError:
-                if count <= low:
+                if draw == 29:
                     raise
-                count -= 1  # this draw does not fit: try a smaller scene, same generator
+                # This draw does not fit: try a smaller scene (down to the minimum), then
+                # other objects, all from the same generator.
+                count = max(low, count - 1)
         self._timings["reset_physics_steps"] = settle_report.steps
         # Render once without an instruction to find targets whose grasps are executable.
         self.instruction = None

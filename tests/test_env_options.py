@@ -51,6 +51,7 @@ def test_render_modes():
     env.step(policy.act(obs))
     frames = env.render()
     assert len(frames) > 50  # the executed motion, for RecordVideo
+    assert len(env.render()) == len(frames)  # kept until the next step or reset
     assert not np.array_equal(frames[0], frames[-1])
     env.close()
 
@@ -69,6 +70,7 @@ def test_record_video_writes_the_executed_motion(tmp_path):
     policy = OraclePolicy()
     policy.reset(env)
     env.step(policy.act(obs))
+    env.render()  # hands RecordVideo the frames of the executed motion
     env.close()
     videos = list(tmp_path.glob("*.mp4"))
     assert videos and videos[0].stat().st_size > 10_000

@@ -133,6 +133,7 @@ class LangGraspEnv(gym.Env):
         super().reset(seed=seed)
         rng = self.np_random
         self._timings = {}
+        self._frames = []
         start = time.perf_counter()
         low, high = self.num_objects
         count = int(rng.integers(low, high + 1))
@@ -345,9 +346,8 @@ class LangGraspEnv(gym.Env):
         if self.render_mode is None or self.scene is None:
             return None
         if self.render_mode == "rgb_array_list":
-            frames = getattr(self, "_frames", [])
-            self._frames = []
-            return frames or [self._renderer().third_person(self.data)]
+            # The frames of the last executed motion (one every 2 control steps, 25 fps).
+            return list(getattr(self, "_frames", [])) or [self._renderer().third_person(self.data)]
         return self._renderer().third_person(self.data)
 
     # -- privileged ground truth (oracle, dataset generation) --------------------------------

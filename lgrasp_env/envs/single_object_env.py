@@ -54,7 +54,8 @@ class SingleObjectEnv(LangGraspEnv):
     ``object_set`` ("primitives" | "scanned" | an ``ObjectSet``), ``object_split`` ("seen" |
     "unseen" | "all"), ``object_root`` (scanned-object root), ``image_size`` (int or (H, W)),
     ``render_mode`` (None | "rgb_array" | "rgb_array_list": third-person view; the list mode
-    returns the frames of the executed motion for ``RecordVideo``), ``action_mode``,
+    returns the frames of the last executed motion: with ``gymnasium.wrappers.RecordVideo``
+    call ``env.render()`` after ``step`` to add them to the video), ``action_mode``,
     ``randomize`` (bool or ``RandomizationConfig``), ``max_attempts``, ``executor``
     (``ExecutorConfig``), ``report_timings`` (wall-clock timings in ``info``; turn off for
     bit-identical ``info`` between runs, as Gymnasium's ``check_env`` requires).

@@ -17,8 +17,9 @@ from lgrasp_env.objects.scanned.object_split import load_seen_ids
 from lgrasp_env.paths import objects_root
 
 FETCH_HINT = (
-    "get objects with `python -m lgrasp_env.objects.scanned.fetch --root DIR` (official YCB "
-    "google_16k archives) or point LGRASP_OBJECTS at a folder of YCB-style object folders"
+    "get objects with `python -m lgrasp_env.objects.scanned.fetch --ids 003_cracker_box "
+    "011_banana --root DIR` (official YCB google_16k archives) and set LGRASP_OBJECTS=DIR, "
+    "or point LGRASP_OBJECTS at any folder of YCB-style object folders"
 )
 
 

@@ -13,7 +13,10 @@ from lgrasp_env.grasp import Grasp, wrap_angle_half_pi
 from lgrasp_env.objects.object_model import GraspLabel
 from lgrasp_env.robots import robotiq_2f85_constants as f85
 
-GRASP_DEPTH = 0.025  # how far below the top surface under the jaws the TCP goes (m)
+# How far below the top surface under the jaws the TCP goes: half the object's height (the
+# equator, where a round object's antipodal contacts are), but at most GRASP_DEPTH so the
+# palm (~5 cm above the TCP) stays clear of tall objects (m).
+GRASP_DEPTH = 0.035
 MIN_TCP_HEIGHT = 0.022  # lowest TCP height above the table: pad bottoms just clear it (m)
 
 
@@ -48,7 +51,7 @@ def lift_rectangle(
 ) -> LiftedGrasp:
     """Top-down TCP pose for an image rectangle.
 
-    The TCP goes ``GRASP_DEPTH`` below the highest surface inside the central half of the
+    The TCP goes half the surface height, at most ``GRASP_DEPTH``, below the highest surface inside the central half of the
     rectangle (the region between the jaws), but never lower than ``MIN_TCP_HEIGHT``.
     """
     u = grasp.closing_axis_px
@@ -66,7 +69,7 @@ def lift_rectangle(
     else:
         surface = 0.0
     surface = max(surface, 0.0)
-    tcp_height = max(surface - GRASP_DEPTH, MIN_TCP_HEIGHT)
+    tcp_height = max(surface - min(surface / 2, GRASP_DEPTH), MIN_TCP_HEIGHT)
     centre = _pixel_ray_at_height(camera, np.array([grasp.x, grasp.y]), table_height + tcp_height)
     # Closing axis: the rectangle's axis end points, lifted to the same plane.
     half = u * grasp.width / 2

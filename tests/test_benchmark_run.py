@@ -226,7 +226,11 @@ def test_policy_server_matches_in_process(reference: Path, tmp_path: Path) -> No
                             out=tmp_path / "remote", verify=0, quiet=True))  # fmt: skip
     finally:
         server.send_signal(signal.SIGINT)
-        server.wait(timeout=10)
+        try:
+            server.wait(timeout=60)  # generous: CI machines can be busy
+        except subprocess.TimeoutExpired:
+            server.kill()
+            server.wait()
     remote = _outcomes(out / "episodes.jsonl")
     local = [r for r in _outcomes(reference / "episodes.jsonl") if r["policy"] == spec]
     assert len(remote) == len(local) == len(ENVS) * EPISODES

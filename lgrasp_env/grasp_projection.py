@@ -51,8 +51,9 @@ def lift_rectangle(
 ) -> LiftedGrasp:
     """Top-down TCP pose for an image rectangle.
 
-    The TCP goes half the surface height, at most ``GRASP_DEPTH``, below the highest surface inside the central half of the
-    rectangle (the region between the jaws), but never lower than ``MIN_TCP_HEIGHT``.
+    The TCP goes half the surface height, at most ``GRASP_DEPTH``, below the highest surface
+    inside the central half of the rectangle (the region between the jaws), but never lower
+    than ``MIN_TCP_HEIGHT``.
     """
     u = grasp.closing_axis_px
     v = np.array([math.sin(grasp.angle), math.cos(grasp.angle)])

@@ -28,8 +28,9 @@ class SingleObjectEnv(LangGraspEnv):
     ``action_mode="rectangle"`` (default): ``Box(5)`` ``[x, y, angle, width, height]``, a
     grasp rectangle in pixels (``lgrasp_env.Grasp``): centre, closing-axis angle in radians
     (anticlockwise in the image), opening and jaw size. It is lifted to a top-down grasp with
-    the depth image: the TCP goes 2.5 cm below the highest surface between the jaws (never
-    lower than 2.2 cm above the table) and the opening, clamped to 85 mm, gets a 2 cm margin.
+    the depth image: the TCP goes half the height of what lies between the jaws below its top
+    (at most 3.5 cm; never lower than 2.2 cm above the table) and the opening, clamped to
+    85 mm, gets a 2 cm margin.
     ``action_mode="pose"``: ``Box(8)`` ``[x, y, z, qw, qx, qy, qz, opening]``, a world-frame TCP
     pose (approach along TCP +z, closing along TCP y). NaN/inf values, a non-positive
     opening or a centre outside the image raise ``InvalidActionError`` (a ``ValueError``).

@@ -100,7 +100,8 @@ def grasp_candidates(
             clear = fingers_clear(model, data, lifted, opening_margin, instance.body_id)
             score = float(np.linalg.norm((centre - com)[:2])) + abs(float(axis[2]))
             candidates.append(GraspCandidate(label, centre, axis, rectangle, lifted, clear, score))
-    # Several resting poses can hold the same label; keep unique rectangles.
+    # Labels of every resting pose are tried (settling can tip an object into a neighbouring
+    # pose); only those whose closing axis is horizontal now survived the filter above.
     candidates.sort(key=lambda c: (not c.clear, c.score))
     return candidates
 

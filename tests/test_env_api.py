@@ -112,3 +112,16 @@ def test_unknown_options_list_valid_choices():
         gym.make("LangGrasp-Single-v0", object_split="sometimes")
     with pytest.raises(KeyError, match="rectangle"):
         gym.make("LangGrasp-Single-v0", action_mode="joystick")
+
+
+def test_object_set_without_graspable_objects_is_refused():
+    from lgrasp_env.exceptions import SceneError
+    from lgrasp_env.objects.object_model import without_grasps_wider_than
+    from lgrasp_env.objects.object_set import ObjectSet, load_object_set
+
+    primitives = load_object_set("primitives")
+    clutter_only = ObjectSet(
+        "clutter", tuple(without_grasps_wider_than(o, 0.0) for o in primitives.objects[:4])
+    )
+    with pytest.raises(SceneError, match="no graspable object"):
+        gym.make("LangGrasp-Single-v0", object_set=clutter_only)

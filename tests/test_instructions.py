@@ -79,6 +79,17 @@ def test_describe_scene_gives_unique_instructions(cluttered_env):
     env = cluttered_env.unwrapped
     records = env.describe_scene()
     assert records
+    segmentation = env.segmentation()
+    body_of = {inst.instance: inst.body_id for inst in env.scene.instances}
     for record in records:
-        assert record["rectangles"]
-        assert record["instruction"]
+        assert record["instruction"] and record["rectangles"]
+        # Every ground-truth rectangle is centred on its own object in the image.
+        for rectangle in record["rectangles"]:
+            u, v = int(rectangle.x), int(rectangle.y)
+            assert segmentation[v, u] == body_of[record["instance"]], record["instance"]
+    # Describing a scene does not change what the env does next.
+    obs_a, _ = cluttered_env.reset(seed=10)
+    cluttered_env.reset(seed=9)
+    env.describe_scene()
+    env.describe_scene()
+    assert cluttered_env.reset(seed=10)[0]["instruction"] == obs_a["instruction"]

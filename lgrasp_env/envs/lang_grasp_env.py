@@ -88,7 +88,10 @@ class LangGraspEnv(gym.Env):
             without_grasps_wider_than(o, widest) for o in self.object_set.select(object_split)
         )
         if not any(o.graspable for o in self.object_pool):
-            raise UnknownNameError("object split with graspable objects", object_split, ["all"])
+            raise SceneError(
+                f"object split {object_split!r} of set {self.object_set.name!r} has no graspable "
+                f"object ({len(self.object_pool)} objects, all clutter only)"
+            )
 
         self.builder = SceneBuilder(self.arena, self.object_pool)
         self.observation_space = spaces.Dict(
@@ -207,7 +210,7 @@ class LangGraspEnv(gym.Env):
             "extrinsics": self.camera.camera_to_world.copy(),
         }
 
-    def _parse_action(self, action) -> tuple[LiftedGrasp | None, Any]:
+    def _parse_action(self, action) -> tuple[LiftedGrasp, Grasp | GraspPose]:
         """Validate the action and lift it to a TCP pose; raises InvalidActionError."""
         if self.action_mode == "rectangle":
             grasp = Grasp.from_action(action)

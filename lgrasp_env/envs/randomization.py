@@ -7,6 +7,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from lgrasp_env.scene.arena import CAMERA_NAME, LIGHT_NAMES, TABLE_GEOM, TABLE_MATERIALS
+from lgrasp_env.scene.object_placement import quat_multiply
 
 
 @dataclass(frozen=True)
@@ -56,8 +57,6 @@ def apply_randomization(
     model, nominal: NominalAppearance, config: RandomizationConfig, rng: np.random.Generator
 ) -> dict[str, object]:
     """Reset the model's appearance to nominal, then draw the enabled nuisances."""
-    from lgrasp_env.scene.object_placement import quat_multiply as multiply  # noqa: PLC0415
-
     table = model.geom(TABLE_GEOM).id
     camera = model.camera(CAMERA_NAME).id
     lights = [model.light(name).id for name in LIGHT_NAMES]
@@ -82,7 +81,7 @@ def apply_randomization(
         axis /= np.linalg.norm(axis)
         angle = np.radians(rng.normal(0.0, config.camera_angle_std_deg))
         delta = np.concatenate([[np.cos(angle / 2)], np.sin(angle / 2) * axis])
-        quat = multiply(delta, nominal.camera_quat)
+        quat = quat_multiply(delta, nominal.camera_quat)
         model.cam_quat[camera] = quat / np.linalg.norm(quat)
         drawn["camera_offset"] = (model.cam_pos[camera] - nominal.camera_pos).tolist()
     return drawn

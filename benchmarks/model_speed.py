@@ -3,9 +3,11 @@
     python -m benchmarks.model_speed [--runs 50 --threads 2]
 
 Batch 1, no gradient (so GraspMamba's scan runs sequentially), after warm-up rounds; the text
-embedding is precomputed, as the policies cache it per instruction. GraspMamba-T runs at
-224², 320² and 448² to show how its cost grows with the number of tokens. Prints a
-Markdown table.
+embedding is precomputed, as the policies cache it per instruction. Rows: every architecture
+in its default configuration at 224², GraspMamba-T at 224², 320² and 448² to show how its
+cost grows with the number of tokens, and (``--checkpoints``) the committed checkpoints'
+networks at their own input size, i.e. what a benchmark episode pays. "× GR-ConvNet" compares
+each row with the GR-ConvNet row of its group. Prints a Markdown table.
 """
 
 from __future__ import annotations
@@ -31,17 +33,42 @@ class SpeedConfig:
     """Input sides for GraspMamba-T."""
     include_t: bool = True
     """Also time GraspMamba with the MambaVision-T backbone."""
+    checkpoints: bool = True
+    """Also time the committed checkpoints' networks (those present) at their input size."""
 
 
-def _rows(cfg: SpeedConfig) -> list[tuple[str, str, dict, int]]:
-    rows = [
-        ("GraspMamba (small)", "graspmamba", {"backbone": "small"}, 224),
-        ("GraspMamba, no fusion (small)", "graspmamba-nofusion", {"backbone": "small"}, 224),
-        ("GR-ConvNet + text", "grconvnet", {}, 224),
-        ("GG-CNN + text", "ggcnn", {}, 224),
+Row = tuple[str, str, dict, int, str]  # label, model name, config, input side, group
+
+
+def _rows(cfg: SpeedConfig) -> list[Row]:
+    group = "default configs"
+    rows: list[Row] = [
+        ("GraspMamba (small)", "graspmamba", {"backbone": "small"}, 224, group),
+        ("GraspMamba, no fusion (small)", "graspmamba-nofusion", {"backbone": "small"}, 224, group),
+        ("GR-ConvNet + text", "grconvnet", {}, 224, group),
+        ("GG-CNN + text", "ggcnn", {}, 224, group),
     ]
     if cfg.include_t:
-        rows += [("GraspMamba-T", "graspmamba", {"backbone": "T"}, s) for s in cfg.t_sizes]
+        rows += [("GraspMamba-T", "graspmamba", {"backbone": "T"}, s, group) for s in cfg.t_sizes]
+    if cfg.checkpoints:
+        rows += _checkpoint_rows()
+    return rows
+
+
+def _checkpoint_rows() -> list[Row]:
+    import torch
+
+    import policies
+
+    rows: list[Row] = []
+    for name in policies.available_policies():
+        path = policies.checkpoint_path(name)
+        if path is None or not path.is_file():
+            continue
+        ckpt = torch.load(path, map_location="cpu", weights_only=False)
+        config = {k: v for k, v in ckpt["config"].items() if k != "text_dim"}
+        label = f"{name} (committed checkpoint)"
+        rows.append((label, ckpt["model"], config, ckpt["image_size"], "committed checkpoints"))
     return rows
 
 
@@ -57,12 +84,15 @@ def run(cfg: SpeedConfig) -> list[dict]:
     torch.manual_seed(0)
     rows = _rows(cfg)
     models: dict[tuple[str, str], torch.nn.Module] = {}
-    for _, name, kwargs, _ in rows:
+    for _, name, kwargs, _, _ in rows:
         key = (name, repr(sorted(kwargs.items())))
         if key not in models:
             models[key] = build_model(name, text_dim=cfg.text_dim, **kwargs).eval()
-    inputs = [(torch.randn(1, 3, size, size), torch.randn(1, cfg.text_dim)) for *_, size in rows]
-    nets = [models[(name, repr(sorted(kwargs.items())))] for _, name, kwargs, _ in rows]
+    inputs = [
+        (torch.randn(1, kwargs.get("in_channels", 3), size, size), torch.randn(1, cfg.text_dim))
+        for _, _, kwargs, size, _ in rows
+    ]
+    nets = [models[(name, repr(sorted(kwargs.items())))] for _, name, kwargs, _, _ in rows]
     times: list[list[float]] = [[] for _ in rows]
     with torch.no_grad():
         for i in tqdm(range(cfg.warmup + cfg.runs), desc="rounds"):
@@ -75,21 +105,27 @@ def run(cfg: SpeedConfig) -> list[dict]:
         {
             "model": label,
             "size": size,
+            "group": group,
             "params": sum(p.numel() for p in net.parameters()),
             "seconds": statistics.median(t),
         }
-        for (label, _, _, size), net, t in zip(rows, nets, times, strict=True)
+        for (label, _, _, size, group), net, t in zip(rows, nets, times, strict=True)
     ]
 
 
 def markdown_table(results: list[dict], threads: int) -> str:
-    ref = next((r["seconds"] for r in results if r["model"].startswith("GR-ConvNet")), None)
+    refs = {
+        r.get("group"): r["seconds"]
+        for r in reversed(results)
+        if r["model"].lower().startswith(("gr-convnet", "grconvnet"))
+    }
     lines = [
         f"| model | input | params | median s/image (CPU, {threads} threads, batch 1) "
         "| × GR-ConvNet |",
         "|---|---|---|---|---|",
     ]
     for r in results:
+        ref = refs.get(r.get("group"))
         ratio = f"{r['seconds'] / ref:.2f}" if ref else "–"
         lines.append(
             f"| {r['model']} | {r['size']}² | {r['params'] / 1e6:.2f} M | {r['seconds']:.4f} | {ratio} |"

@@ -51,6 +51,8 @@ class TrainConfig:
     """GraspMamba fused-map channels F."""
     head: Literal["grconvnet", "bilinear"] = "grconvnet"
     """GraspMamba output head: grconvnet (transposed convs) or bilinear (half the step)."""
+    channel_size: int = 32
+    """GR-ConvNet filters in the first layer (32 published; the bottleneck has 4x)."""
     faithful: bool = False
     """Baselines: reproduce LGD's detach of visual features (encoder never trains)."""
     text_encoder: Literal["minilm", "clip"] = "minilm"
@@ -67,8 +69,13 @@ class TrainConfig:
     """Add depth as a fourth input channel."""
     augment: bool = True
     """Random 90° rotations and zoom on the training split."""
+    min_zoom: float = 0.5
+    """Smallest crop side (fraction) of the zoom augmentation; 1.0 keeps the camera's scale."""
     epochs: int = 30
-    """Number of epochs."""
+    """Number of epochs (the length of the learning-rate schedule)."""
+    stop_after_epochs: int | None = None
+    """Stop after this many epochs, the schedule still spanning ``epochs`` (a time-boxed run;
+    resuming with a larger value continues it exactly)."""
     batch_size: int = 8
     """Training batch size."""
     lr: float = 1e-3
@@ -79,12 +86,17 @@ class TrainConfig:
     """Gradient-norm clip (0 disables)."""
     loss: Literal["auto", "smooth_l1", "mse"] = "auto"
     """Map loss; auto = each model's published loss (MSE for GG-CNN, else smooth-L1)."""
+    positive_weight: float = 1.0
+    """Weight of grasp pixels in the map losses (1: the published plain mean; see
+    ``grasp_map_loss``)."""
     max_batches: int | None = None
     """Cap on training batches per epoch (None: the whole split)."""
     max_val_samples: int | None = None
     """Cap on validation samples (None: the whole split)."""
-    decode_width_scale: float = 150.0
-    """Width-map scale used to decode rectangles (faithful 150; 112 matches the targets)."""
+    decode_width_scale: float | None = None
+    """Width-map scale used to decode rectangles (None: image_size/2, the targets' scaling;
+    150 is GR-ConvNet's, 1.34x too long at 224). Smoothing and peak spacing scale with
+    image_size."""
     device: str = "cpu"
     """torch device, e.g. cpu or cuda."""
     threads: int = 2
@@ -111,6 +123,8 @@ def _model_kwargs(cfg: TrainConfig, text_dim: int) -> dict[str, Any]:
         kwargs |= {"backbone": cfg.backbone, "fusion_dim": cfg.fusion_dim, "head": cfg.head}
     else:
         kwargs |= {"image_size": cfg.image_size, "faithful": cfg.faithful}
+        if cfg.model == "grconvnet":
+            kwargs["channel_size"] = cfg.channel_size
     return kwargs
 
 
@@ -118,12 +132,17 @@ def _jsonable(cfg: TrainConfig) -> dict[str, Any]:
     return {k: (str(v) if isinstance(v, Path) else v) for k, v in dataclasses.asdict(cfg).items()}
 
 
+def decode_config(cfg: TrainConfig):
+    """Decoding for maps at the training resolution (see ``DecodeConfig.for_image_size``)."""
+    from policies.models.grasp_decoding import DecodeConfig
+
+    return DecodeConfig.for_image_size(cfg.image_size, cfg.decode_width_scale)
+
+
 def make_checkpoint(
     cfg: TrainConfig, model: torch.nn.Module, metrics: dict[str, float], epoch: int, step: int
 ) -> dict[str, Any]:
     """The weights-only checkpoint that ``LearnedGraspPolicy.from_checkpoint`` reads."""
-    from policies.models.grasp_decoding import DecodeConfig
-
     return {
         "format": CHECKPOINT_FORMAT,
         "model": cfg.model,
@@ -133,7 +152,7 @@ def make_checkpoint(
         "text_encoder_path": None if cfg.text_encoder_path is None else str(cfg.text_encoder_path),
         "image_size": cfg.image_size,
         "use_depth": cfg.use_depth,
-        "decode": dataclasses.asdict(DecodeConfig(width_scale=cfg.decode_width_scale)),
+        "decode": dataclasses.asdict(decode_config(cfg)),
         "metrics": metrics,
         "epoch": epoch,
         "step": step,
@@ -145,17 +164,19 @@ def make_checkpoint(
 def evaluate(model, loader, encoder, cfg: TrainConfig, loss_kind: str) -> dict[str, float]:
     """Mean map loss and top-1 rectangle accuracy (IoU > 0.25, angle <= 30°) on ``loader``."""
     from lgrasp_env.metrics.rectangle_metric import rectangle_match
-    from policies.models.grasp_decoding import DecodeConfig, decode_batch, grasp_to_rectangle
+    from policies.models.grasp_decoding import decode_batch, grasp_to_rectangle
     from policies.models.losses import grasp_map_loss
 
     model.eval()
-    decode = DecodeConfig(width_scale=cfg.decode_width_scale)
+    decode = decode_config(cfg)
     correct, seen, loss_sum = 0, 0, 0.0
     for batch in loader:
         image = batch["image"].to(cfg.device)
         maps = model(image, encoder.encode(batch["instruction"]))
         target = {k: batch[k].to(cfg.device) for k in ("pos", "cos", "sin", "width")}
-        loss_sum += float(grasp_map_loss(maps, target, loss_kind)["loss"]) * len(image)  # type: ignore[arg-type]
+        loss_sum += float(
+            grasp_map_loss(maps, target, loss_kind, cfg.positive_weight)["loss"]
+        ) * len(image)  # type: ignore[arg-type]
         for grasps, gts in zip(decode_batch(maps, 1, decode), batch["grasps"], strict=True):
             ok = bool(grasps) and len(gts) > 0
             correct += int(ok and rectangle_match(grasp_to_rectangle(grasps[0]), gts.numpy()))
@@ -221,7 +242,13 @@ def train(cfg: TrainConfig, text_encoder: Any = None) -> dict[str, float]:
         torch.set_rng_state(state["torch_rng"])
 
     train_set = GraspAnythingDataset(
-        cfg.data, cfg.train_split, cfg.image_size, cfg.augment, cfg.use_depth, cfg.seed
+        cfg.data,
+        cfg.train_split,
+        cfg.image_size,
+        cfg.augment,
+        cfg.use_depth,
+        cfg.seed,
+        min_zoom=cfg.min_zoom,
     )
     val_set = GraspAnythingDataset(cfg.data, cfg.val_split, cfg.image_size, False, cfg.use_depth)
     if cfg.max_val_samples is not None:
@@ -250,7 +277,8 @@ def train(cfg: TrainConfig, text_encoder: Any = None) -> dict[str, float]:
         }
         _save(ckpt, last_path)
 
-    for epoch in range(start_epoch, cfg.epochs):
+    last_epoch = cfg.epochs if cfg.stop_after_epochs is None else cfg.stop_after_epochs
+    for epoch in range(start_epoch, min(cfg.epochs, last_epoch)):
         started = time.perf_counter()
         train_set.set_epoch(epoch)
         order = _epoch_order(len(train_set), cfg.seed, epoch)[: batches * cfg.batch_size]
@@ -269,7 +297,9 @@ def train(cfg: TrainConfig, text_encoder: Any = None) -> dict[str, float]:
             image = batch["image"].to(cfg.device)
             text = encoder.encode(batch["instruction"])
             target = {k: batch[k].to(cfg.device) for k in ("pos", "cos", "sin", "width")}
-            loss = grasp_map_loss(model(image, text), target, loss_kind)["loss"]  # type: ignore[arg-type]
+            loss = grasp_map_loss(model(image, text), target, loss_kind, cfg.positive_weight)[
+                "loss"
+            ]  # type: ignore[arg-type]
             optimizer.zero_grad(set_to_none=True)
             loss.backward()
             if cfg.grad_clip > 0:

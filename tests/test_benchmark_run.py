@@ -107,12 +107,10 @@ def test_unknown_policy_lists_valid_names() -> None:
         load_policy("oracel")
 
 
-def test_learned_policy_without_checkpoint_names_file_and_command() -> None:
+def test_learned_policy_without_checkpoint_names_file_and_command(monkeypatch, tmp_path) -> None:
     import policies
 
-    path = policies.checkpoint_path("ggcnn")
-    if path is not None and path.exists():
-        pytest.skip("the ggcnn checkpoint exists")
+    monkeypatch.setattr(policies, "CHECKPOINT_DIR", tmp_path)  # as before any training
     with pytest.raises(AssetError, match=r"ggcnn\.pt.*python -m policies\.train --model ggcnn"):
         load_policy("ggcnn")
 

@@ -157,3 +157,33 @@ def test_reads_a_base_grasp_anything_layout_without_depth_or_instructions(layout
     item = GraspAnythingDataset(layout, layout / "split" / "lgrasp" / "train.obj")[1]
     assert item["instruction"] == "white bar"  # the object name, as LGD queries it
     assert item["image"].shape == (3, 224, 224) and item["grasps"].shape == (1, 5)
+
+
+def test_min_zoom_one_keeps_the_camera_scale_and_relations_are_never_rotated(tmp_path) -> None:
+    size = 128
+    stems = []
+    for i, instruction in enumerate(["grasp the bar on the left", "grasp the white bar"] * 4):
+        stems += write_scene(
+            tmp_path,
+            f"{i:08d}",
+            _bar_image(RECT, size),
+            "a bar",
+            ["white bar"],
+            {0: (instruction, [RECT])},
+        )
+    write_split(tmp_path, "train", stems)
+    ds = GraspAnythingDataset(tmp_path, "train", image_size=size, augment=True, min_zoom=1.0)
+    rotated_plain = False
+    for epoch in range(3):
+        ds.set_epoch(epoch)
+        for index in range(len(ds)):
+            item = ds[index]
+            (g,) = item["grasps"].numpy()
+            assert g[3] == pytest.approx(RECT[3], rel=1e-6)  # no zoom: same opening
+            if "left" in item["instruction"]:
+                assert g == pytest.approx(RECT, abs=1e-5)  # "left" must stay left
+            else:
+                rotated_plain |= bool(np.abs(g[:2] - RECT[:2]).max() > 1.0)
+    assert rotated_plain  # the others were rotated
+    with pytest.raises(ValueError, match="min_zoom"):
+        GraspAnythingDataset(tmp_path, "train", min_zoom=0.0)

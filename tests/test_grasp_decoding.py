@@ -110,3 +110,21 @@ def test_decoding_the_datasets_targets_recovers_its_rectangle(angle):
     assert rectangle_match(grasp_to_rectangle(grasp), truth)
     assert abs(grasp.x - 120.3) < 1.5 and abs(grasp.y - 90.7) < 1.5
     assert grasp.width == pytest.approx(50.0, rel=0.05)
+
+
+def test_decoding_scales_with_the_map_size():
+    at_224 = DecodeConfig.for_image_size(224)
+    assert at_224 == DecodeConfig(width_scale=112.0)  # GR-ConvNet's constants at 224
+    at_128 = DecodeConfig.for_image_size(128, width_scale=100.0)
+    assert at_128.width_scale == 100.0 and at_128.min_distance == 11
+    assert at_128.q_sigma == pytest.approx(2.0 * 128 / 224)
+    # A peak 15 px from the border of a 128 map is found; the 224 border of 20 px hides it.
+    size = 128
+    rows, cols = np.mgrid[:size, :size]
+    pos = np.exp(-((rows - 15) ** 2 + (cols - 64) ** 2) / (2 * 3.0**2))
+    one = np.ones((size, size))
+    (grasp,) = decode_grasps(pos, one, 0 * one, 0.2 * one, config=at_128)
+    assert (grasp.x, grasp.y, grasp.width) == pytest.approx((64.5, 15.5, 20.0))
+    assert decode_grasps(pos, one, 0 * one, 0.2 * one, config=DecodeConfig()) == []
+    with pytest.raises(ValueError, match="image size"):
+        DecodeConfig.for_image_size(0)

@@ -130,6 +130,22 @@ def test_loss_terms():
         grasp_map_loss(zero, target, "l2")  # type: ignore[arg-type]
 
 
+def test_positive_weight_counts_grasp_pixels_more():
+    pos = torch.zeros(1, 1, 10, 10)
+    pos[..., 4:6, 4:6] = 1.0  # 4 of 100 pixels are grasps
+    target = {"pos": pos, "cos": torch.ones_like(pos), "sin": 0 * pos, "width": 0.5 * pos}
+    zero = GraspMaps(*(torch.zeros(1, 1, 10, 10) for _ in range(4)))
+    plain = grasp_map_loss(zero, target, "mse")
+    torch.testing.assert_close(grasp_map_loss(zero, target, "mse", 1.0)["loss"], plain["loss"])
+    weighted = grasp_map_loss(zero, target, "mse", 25.0)
+    # Weights 25 on 4 pixels, 1 on 96: the all-zero map's pos error 1 costs 100/196 per pixel.
+    torch.testing.assert_close(weighted["pos"], torch.tensor(100 / 196))
+    torch.testing.assert_close(weighted["cos"], torch.tensor(1.0))  # error everywhere: mean 1
+    assert weighted["pos"] > 10 * plain["pos"]
+    with pytest.raises(ValueError, match="positive_weight"):
+        grasp_map_loss(zero, target, "mse", 0.5)
+
+
 def test_registry_errors():
     with pytest.raises(UnknownNameError, match="Did you mean 'grconvnet'"):
         build_model("grconvnet3")

@@ -7,9 +7,11 @@ import pytest
 
 from lgrasp_env.language.instruction_templates import TEMPLATES
 from lgrasp_env.language.referring_expression import (
+    RELATIONS,
     ReferringExpression,
     SceneObjectInfo,
     choose_expression,
+    mentions_image_direction,
     resolve,
 )
 from lgrasp_env.objects.object_set import load_object_set
@@ -53,6 +55,14 @@ def test_duplicate_names_fall_back_to_a_spatial_relation():
     assert expression is not None and expression.type == "relation"
     assert resolve(expression, [a, b]) == ["obj0"]
     assert "left" in expression.text or "robot" in expression.text
+
+
+def test_relation_phrases_are_detected_for_augmentation():
+    for relation in RELATIONS:
+        text = ReferringExpression("relation", "cup", "red", relation).text
+        assert mentions_image_direction(f"please grasp the {text}"), text
+    for plain in ("grasp the red cup", "pick up the large blue block", "hand me the bottle"):
+        assert not mentions_image_direction(plain)
 
 
 def test_relation_too_close_to_call_is_ambiguous():

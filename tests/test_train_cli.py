@@ -4,6 +4,7 @@ and the learned policy built from its checkpoint."""
 from __future__ import annotations
 
 import csv
+import dataclasses
 import math
 import os
 import subprocess
@@ -114,6 +115,21 @@ def test_train_writes_checkpoints_and_resumes_exactly(dataset, encoder, tmp_path
     assert ckpt["metrics"]["val_accuracy"] == best["val_accuracy"]
 
 
+def test_time_boxed_run_continues_exactly(dataset, encoder, tmp_path):
+    straight, boxed = tmp_path / "straight", tmp_path / "boxed"
+    train(_cfg(dataset, straight), encoder)
+    train(_cfg(dataset, boxed, stop_after_epochs=1), encoder)
+    with open(boxed / "log.csv") as f:
+        assert [r["epoch"] for r in csv.DictReader(f)] == ["1"]
+    state = torch.load(boxed / "last.pt", weights_only=False)
+    assert (state["epoch"], state["scheduler"]["T_max"]) == (1, 2)  # the 2-epoch schedule
+    train(_cfg(dataset, boxed, resume=True), encoder)
+    a = torch.load(straight / "last.pt", weights_only=False)["state_dict"]
+    b = torch.load(boxed / "last.pt", weights_only=False)["state_dict"]
+    for key, value in a.items():
+        torch.testing.assert_close(b[key], value, msg=key)
+
+
 def test_resume_without_checkpoint_names_the_file(dataset, encoder, tmp_path):
     with pytest.raises(AssetError, match="last.pt"):
         train(_cfg(dataset, tmp_path / "empty", resume=True), encoder)
@@ -167,3 +183,45 @@ def test_policy_maps_rectangles_back_to_observation_pixels(encoder):
 def test_missing_checkpoint_is_named(tmp_path):
     with pytest.raises(AssetError, match="nothing.pt"):
         LearnedGraspPolicy.from_checkpoint(tmp_path / "nothing.pt")
+
+
+def test_export_card_and_scores_describe_the_trained_model(dataset, encoder, tmp_path):
+    import json
+
+    import tyro
+
+    from benchmarks.score_models import ScoreConfig, harmonic_mean, score
+    from policies.export_checkpoint import ExportConfig, export
+
+    run = tmp_path / "run"
+    train(_cfg(dataset, run, epochs=1, positive_weight=20.0, min_zoom=1.0), encoder)
+    scores = score(
+        ScoreConfig(data=dataset, models=(str(run / "best.pt"),), splits=("test_seen", "train"))
+    )
+    (row,) = scores
+    assert (row["n_seen"], row["n_unseen"]) == (2, 6)
+    assert row["h"] == pytest.approx(harmonic_mean(row["seen"], row["unseen"]))
+    assert row["seen_with_fallback"] >= row["seen"]  # a fallback can only add hits
+    row["model"] = "grconvnet"
+    (tmp_path / "scores.json").write_text(json.dumps([row]))
+
+    cfg = ExportConfig(run=run, name="grconvnet", scores=tmp_path / "scores.json")
+    cfg = dataclasses.replace(cfg, checkpoint_dir=tmp_path / "ckpts")
+    with pytest.raises(AssetError, match="manifest.jsonl"):
+        export(cfg)  # a hand-made layout is not a generated dataset: no fingerprint
+    (dataset / "manifest.jsonl").write_text('{"id": "0"}\n')
+    (dataset / "dataset_config.json").write_text("{}\n")
+    try:
+        target = export(cfg)
+    finally:
+        (dataset / "manifest.jsonl").unlink()
+        (dataset / "dataset_config.json").unlink()
+    card = json.loads(target.with_suffix(".json").read_text())
+    assert card["test_metric"]["seen"] == row["seen"] and len(card["data"]["sha256"]) == 64
+    # The recorded command rebuilds the configuration the checkpoint was trained with.
+    args = card["train_command"].split()[3:]
+    rebuilt = tyro.cli(TrainConfig, args=args)
+    stored = torch.load(target, weights_only=False)["train_config"]
+    assert {k: str(v) if isinstance(v, Path) else v for k, v in vars(rebuilt).items()} == stored
+    with pytest.raises(ValueError, match="graspmamba"):
+        export(dataclasses.replace(cfg, name="graspmamba"))  # the run holds a grconvnet

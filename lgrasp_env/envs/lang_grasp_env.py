@@ -14,6 +14,13 @@ from lgrasp_env.camera_model import CameraModel
 from lgrasp_env.control.executor_config import ExecutorConfig
 from lgrasp_env.envs import episode_builder as episodes
 from lgrasp_env.envs import episode_info
+from lgrasp_env.envs.grasp_action import (
+    ACTION_MODES,
+    action_space,
+    invalid_reason,
+    parse_action,
+    scene_top,
+)
 from lgrasp_env.envs.grasp_verdict import Verdict, finite_state, judge, pad_contacts
 from lgrasp_env.envs.randomization import (
     NominalAppearance,
@@ -21,9 +28,7 @@ from lgrasp_env.envs.randomization import (
     apply_randomization,
 )
 from lgrasp_env.exceptions import SceneError, UnknownNameError
-from lgrasp_env.grasp import Grasp, GraspPose
 from lgrasp_env.grasp_candidates import MIN_SIDE_GAP, GraspCandidate, scene_candidates
-from lgrasp_env.grasp_projection import LiftedGrasp, lift_rectangle
 from lgrasp_env.objects.object_model import without_grasps_wider_than
 from lgrasp_env.objects.object_set import ObjectSet, load_object_set
 from lgrasp_env.robots import robotiq_2f85_constants as f85
@@ -32,7 +37,6 @@ from lgrasp_env.scene.arena_config import ArenaConfig
 from lgrasp_env.scene.scene_builder import CompiledScene, SceneBuilder
 
 INSTRUCTION_CHARSET = string.ascii_letters + string.digits + " ,.?!'-&/()"
-ACTION_MODES = ("rectangle", "pose")
 
 
 class LangGraspEnv(gym.Env):
@@ -105,12 +109,7 @@ class LangGraspEnv(gym.Env):
                 "extrinsics": spaces.Box(-100.0, 100.0, (4, 4), np.float64),
             }
         )
-        if action_mode == "rectangle":
-            high = np.array([width, height, np.pi / 2, width, height], dtype=np.float32)
-            low = np.array([0, 0, -np.pi / 2, 0, 0], dtype=np.float32)
-            self.action_space = spaces.Box(low, high, dtype=np.float32)
-        else:
-            self.action_space = spaces.Box(-np.inf, np.inf, (8,), np.float32)
+        self.action_space = action_space(action_mode, height, width)
         self._scene_renderer: Any = None
         self.scene: CompiledScene | None = None
         self.data = None
@@ -210,21 +209,6 @@ class LangGraspEnv(gym.Env):
             "extrinsics": self.camera.camera_to_world.copy(),
         }
 
-    def _parse_action(self, action) -> tuple[LiftedGrasp, Grasp | GraspPose]:
-        """Validate the action and lift it to a TCP pose; raises InvalidActionError."""
-        if self.action_mode == "rectangle":
-            grasp = Grasp.from_action(action)
-            height, width = self.image_size
-            grasp.validate(width, height)
-            return lift_rectangle(grasp, self.depth, self.camera), grasp
-        pose = GraspPose.from_action(action)
-        matrix = np.eye(4)
-        from lgrasp_env.scene.object_placement import quat_to_matrix
-
-        matrix[:3, :3] = quat_to_matrix(pose.quaternion)
-        matrix[:3, 3] = pose.position
-        return LiftedGrasp(matrix, min(pose.opening, f85.MAX_OPENING), float("nan")), pose
-
     def _executor(self):
         from lgrasp_env.control.grasp_executor import GraspExecutor
         from lgrasp_env.scene.arena import TABLE_GEOM
@@ -250,34 +234,17 @@ class LangGraspEnv(gym.Env):
             self._via_qpos, _, _ = self._grasp_executor.ik.solve(target, seed, 300)
         return self._grasp_executor
 
-    def _scene_top(self) -> float:
-        """Height of the highest surface the camera sees (m above the table)."""
-        rows, cols = np.mgrid[0 : self.depth.shape[0] : 4, 0 : self.depth.shape[1] : 4]
-        pixels = np.stack([cols.ravel(), rows.ravel()], axis=1).astype(np.float64)
-        points = self.camera.deproject(pixels, self.depth[rows, cols].ravel())
-        return float(np.max(points[:, 2]))
-
-    def _invalid_reason(self, lifted: LiftedGrasp) -> str | None:
-        x, y, z = lifted.pose[:3, 3]
-        cx, cy = self.arena.workspace_center
-        hx, hy = self.arena.workspace_half_size
-        margin = 0.08
-        if abs(x - cx) > hx + margin or abs(y - cy) > hy + margin:
-            return f"grasp centre ({x:.3f}, {y:.3f}) m is outside the reachable workspace"
-        if z < 0.0:
-            return f"grasp height {z:.3f} m is below the table"
-        return None
-
     def step(self, action):
         if self._done:
             raise RuntimeError("the episode is over: call reset() before step()")
-        lifted, parsed = self._parse_action(action)  # InvalidActionError before anything runs
+        # InvalidActionError before anything runs.
+        lifted, parsed = parse_action(action, self.action_mode, self.depth, self.camera)
         self.attempts += 1
         start = time.perf_counter()
         model, data, cfg = self.scene.model, self.data, self.executor_config
         self._frames: list[np.ndarray] = []
         execution = None
-        invalid = self._invalid_reason(lifted)
+        invalid = invalid_reason(lifted, self.arena)
         if invalid is not None:
             verdict = Verdict(False, "invalid_grasp", None, 0.0)
         else:
@@ -286,7 +253,7 @@ class LangGraspEnv(gym.Env):
             start_heights = {
                 i.instance: float(data.xpos[i.body_id][2]) for i in self.scene.instances
             }
-            top = self._scene_top()
+            top = scene_top(self.depth, self.camera)
             pregrasp = max(
                 cfg.pregrasp_height,
                 top + cfg.pregrasp_clearance + f85.FINGERTIP_BELOW_TCP - float(lifted.pose[2, 3]),

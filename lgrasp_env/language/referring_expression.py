@@ -21,6 +21,15 @@ _RELATION_PHRASES = {
     "nearest": "{noun} closest to the robot",
     "farthest": "{noun} farthest from the robot",
 }
+
+
+def mentions_image_direction(instruction: str) -> bool:
+    """Whether ``instruction`` uses a spatial relation, which rotating or flipping the image
+    would change (augmentations must leave such samples alone)."""
+    text = instruction.lower()
+    return any(p.format(noun="").strip() in text for p in _RELATION_PHRASES.values())
+
+
 # Objects whose coordinates differ by less than this are not told apart by a relation.
 RELATION_MARGIN = 0.04
 

@@ -14,9 +14,11 @@ Each item is one (image, object) sample::
 
 Coordinates are continuous pixels: pixel (r, c) covers [c, c+1) x [r, r+1), as in the env's
 pinhole projection. Augmentation (``augment=True``) rotates by k·90° (anticlockwise in the
-image, so θ grows by k·π/2) and zooms by a centre crop of U(0.5, 1) of the side, both drawn
-from ``np.random.default_rng([seed, index, epoch])``; call ``set_epoch`` between epochs
-(with ``persistent_workers=False`` so DataLoader workers see it). Rectangles whose centre
+image, so θ grows by k·π/2) and zooms by a centre crop of U(min_zoom, 1) of the side, both
+drawn from ``np.random.default_rng([seed, index, epoch])``; call ``set_epoch`` between epochs
+(with ``persistent_workers=False`` so DataLoader workers see it). Instructions that name an
+image direction ("on the left", "closest to the robot") are never rotated: a turned image
+would make them point at another object. Rectangles whose centre
 leaves the image are dropped, as they cannot be predicted there.
 """
 
@@ -34,6 +36,7 @@ from PIL import Image
 from torch.utils.data import Dataset
 
 from lgrasp_env.datasets import depth_path, image_path, read_sample, read_split
+from lgrasp_env.language.referring_expression import mentions_image_direction
 
 TARGET_KEYS = ("pos", "cos", "sin", "width")
 
@@ -122,9 +125,13 @@ class GraspAnythingDataset(Dataset):
         augment: bool = False,
         use_depth: bool = False,
         seed: int = 0,
+        min_zoom: float = 0.5,
     ) -> None:
         if image_size <= 0:
             raise ValueError(f"image_size must be > 0, got {image_size}")
+        if not 0.0 < min_zoom <= 1.0:
+            raise ValueError(f"min_zoom must be in (0, 1], got {min_zoom}")
+        self.min_zoom = min_zoom
         self.root = Path(root)
         self.stems = read_split(self.root, split)
         self.image_size, self.augment, self.use_depth, self.seed = (
@@ -154,7 +161,9 @@ class GraspAnythingDataset(Dataset):
         k, zoom = 0, 1.0
         if self.augment:
             rng = np.random.default_rng([self.seed, index, self.epoch])
-            k, zoom = int(rng.integers(0, 4)), float(rng.uniform(0.5, 1.0))
+            k, zoom = int(rng.integers(0, 4)), float(rng.uniform(self.min_zoom, 1.0))
+            if mentions_image_direction(sample.instruction):
+                k = 0
         crop = zoom * side
         box = ((side - crop) / 2, (side - crop) / 2, (side + crop) / 2, (side + crop) / 2)
         size = self.image_size

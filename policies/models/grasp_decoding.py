@@ -17,6 +17,9 @@ import numpy.typing as npt
 
 from lgrasp_env.grasp import Grasp, wrap_angle_half_pi
 
+# The map side GR-ConvNet's decoding constants were chosen for.
+REFERENCE_SIZE = 224
+
 
 @dataclass(frozen=True)
 class DecodeConfig:
@@ -41,6 +44,22 @@ class DecodeConfig:
     pixel_centre: float = 0.5
     """Added to a peak's (col, row): 0.5 for continuous coordinates where pixel c covers
     [c, c+1) (the dataset's and env's), 0 for GR-ConvNet's integer indices."""
+
+    @classmethod
+    def for_image_size(cls, size: int, width_scale: float | None = None) -> DecodeConfig:
+        """GR-ConvNet's 224-pixel settings scaled to a ``size``-pixel map, so a model trained
+        at 128 neither blurs its angles over whole objects nor ignores a 20-pixel border;
+        ``width_scale`` defaults to size/2, the targets' own scaling."""
+        if size <= 0:
+            raise ValueError(f"image size must be > 0, got {size}")
+        k = size / REFERENCE_SIZE
+        return cls(
+            width_scale=size / 2.0 if width_scale is None else width_scale,
+            q_sigma=2.0 * k,
+            angle_sigma=2.0 * k,
+            width_sigma=1.0 * k,
+            min_distance=max(1, round(20 * k)),
+        )
 
 
 def _to_numpy(a: object) -> np.ndarray:

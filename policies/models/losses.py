@@ -18,18 +18,30 @@ def grasp_map_loss(
     pred: GraspMaps,
     target: dict[str, torch.Tensor],
     kind: Literal["smooth_l1", "mse"] = "smooth_l1",
+    positive_weight: float = 1.0,
 ) -> dict[str, torch.Tensor]:
     """``{"loss": total, "pos": ..., "cos": ..., "sin": ..., "width": ...}``.
 
     ``target`` holds (B, 1, H, W) maps under ``pos``, ``cos``, ``sin``, ``width``; each term
-    is the mean over pixels, as in GR-ConvNet's ``compute_loss``.
+    is the mean over pixels, as in GR-ConvNet's ``compute_loss``. ``positive_weight`` > 1
+    makes it a weighted mean in which grasp pixels (``pos`` > 0) count that many times:
+    small objects in a wide view leave ~0.2 % positives, and the plain mean then learns an
+    all-zero quality map whose peaks never pass the decoding threshold.
     """
     if kind not in LOSS_KINDS:
         raise UnknownNameError("loss", kind, LOSS_KINDS)
+    if not positive_weight >= 1.0:
+        raise ValueError(f"positive_weight must be >= 1, got {positive_weight}")
     fn = F.smooth_l1_loss if kind == "smooth_l1" else F.mse_loss
-    terms = {
-        key: fn(getattr(pred, key), target[key].to(getattr(pred, key).dtype)) for key in MAP_KEYS
-    }
+    dtype = pred.pos.dtype
+    weight = None
+    if positive_weight != 1.0:
+        weight = 1.0 + (positive_weight - 1.0) * (target["pos"].to(dtype) > 0).to(dtype)
+        weight = weight / weight.mean()
+    terms = {}
+    for key in MAP_KEYS:
+        p, t = getattr(pred, key), target[key].to(dtype)
+        terms[key] = fn(p, t) if weight is None else (fn(p, t, reduction="none") * weight).mean()
     return {"loss": sum(terms.values()), **terms}  # type: ignore[dict-item]
 
 

@@ -1,0 +1,149 @@
+"""Rectangle metric of trained grasp models on a dataset's test splits: Seen, Unseen and H.
+
+    python -m benchmarks.score_models --data data/lgrasp10k [--models graspmamba ggcnn ...]
+
+A model is a registered policy name (its committed checkpoint) or a checkpoint path. Each
+sample is scored top-1 as GR-ConvNet and Grasp-Anything do: the best decoded rectangle must
+match one ground-truth rectangle (IoU > 0.25, angle within 30°); a sample with no peak above
+the quality threshold counts as a miss. Images go through the training loader (no
+augmentation) at the checkpoint's input size. H is the harmonic mean of Seen and Unseen.
+Prints a Markdown table and writes ``--out`` (JSON) when given.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import tyro
+
+
+@dataclass(frozen=True)
+class ScoreConfig:
+    data: Path
+    """Dataset root in the Grasp-Anything layout."""
+    models: tuple[str, ...] = ("graspmamba", "graspmamba-nofusion", "grconvnet", "ggcnn")
+    """Registered learned-policy names or checkpoint paths."""
+    splits: tuple[str, str] = ("test_seen", "test_unseen")
+    """The seen and unseen test splits."""
+    max_samples: int | None = None
+    """Score only the first N samples of each split (None: all)."""
+    batch_size: int = 16
+    """Inference batch size."""
+    threads: int = 2
+    """torch CPU threads."""
+    device: str = "cpu"
+    """torch device."""
+    out: Path | None = None
+    """JSON file for the results."""
+
+
+def harmonic_mean(seen: float, unseen: float) -> float:
+    """H = 2·S·U / (S + U), 0 when both are 0."""
+    return 0.0 if seen + unseen == 0 else 2.0 * seen * unseen / (seen + unseen)
+
+
+def _checkpoint(model: str) -> Path:
+    import policies
+
+    if model in policies.available_policies():
+        path = policies.checkpoint_path(model)
+        if path is None:
+            raise ValueError(f"{model!r} is not a learned policy; it has no checkpoint to score")
+        return path
+    return Path(model)
+
+
+def score_split(policy, data: Path, split: str, cfg: ScoreConfig) -> dict[str, float]:
+    """Top-1 accuracy of ``policy``'s network on one split."""
+    import torch
+    from torch.utils.data import DataLoader, Subset
+    from tqdm import tqdm
+
+    from lgrasp_env.metrics.rectangle_metric import rectangle_match
+    from policies.data import GraspAnythingDataset, collate_grasp_samples
+    from policies.models.grasp_decoding import decode_batch, grasp_to_rectangle
+
+    dataset = GraspAnythingDataset(data, split, policy.image_size, False, policy.use_depth)
+    if cfg.max_samples is not None:
+        dataset = Subset(dataset, range(min(cfg.max_samples, len(dataset))))  # type: ignore[assignment]
+    loader = DataLoader(dataset, cfg.batch_size, collate_fn=collate_grasp_samples)
+    strict = type(policy.decode)(**{**policy.decode.__dict__, "fallback_to_argmax": False})
+    hits, hits_fallback, total = 0, 0, 0
+    for batch in tqdm(loader, desc=f"{policy.name} {split}", leave=False):
+        with torch.no_grad():
+            text = policy.text_encoder.encode(batch["instruction"]).to(policy.device)
+            maps = policy.model(batch["image"].to(policy.device), text)
+        strict_grasps = decode_batch(maps, 1, strict)
+        fallback_grasps = decode_batch(maps, 1, policy.decode)
+        for ours, fallback, gts in zip(
+            strict_grasps, fallback_grasps, batch["grasps"], strict=True
+        ):
+            gts = gts.numpy()
+            hits += int(bool(ours) and rectangle_match(grasp_to_rectangle(ours[0]), gts))
+            hits_fallback += int(rectangle_match(grasp_to_rectangle(fallback[0]), gts))
+            total += 1
+    return {"accuracy": hits / total, "accuracy_with_fallback": hits_fallback / total, "n": total}
+
+
+def score(cfg: ScoreConfig) -> list[dict]:
+    import torch
+
+    from policies.learned_policy import LearnedGraspPolicy
+    from policies.text_encoders import build_text_encoder
+
+    torch.set_num_threads(cfg.threads)
+    encoders: dict[str, object] = {}
+    results = []
+    for model in cfg.models:
+        path = _checkpoint(model)
+        ckpt_encoder = torch.load(path, map_location="cpu", weights_only=False)["text_encoder"]
+        if ckpt_encoder not in encoders:
+            encoders[ckpt_encoder] = build_text_encoder(ckpt_encoder, None, cfg.device)
+        policy = LearnedGraspPolicy.from_checkpoint(path, cfg.device, encoders[ckpt_encoder])
+        started = time.perf_counter()
+        seen, unseen = (score_split(policy, cfg.data, split, cfg) for split in cfg.splits)
+        results.append(
+            {
+                "model": model,
+                "checkpoint": str(path),
+                "seen": seen["accuracy"],
+                "unseen": unseen["accuracy"],
+                "h": harmonic_mean(seen["accuracy"], unseen["accuracy"]),
+                "seen_with_fallback": seen["accuracy_with_fallback"],
+                "unseen_with_fallback": unseen["accuracy_with_fallback"],
+                "n_seen": seen["n"],
+                "n_unseen": unseen["n"],
+                "seconds": time.perf_counter() - started,
+            }
+        )
+    return results
+
+
+def markdown(results: list[dict]) -> str:
+    lines = [
+        "| model | Seen | Unseen | H | Seen (argmax fallback) | Unseen (argmax fallback) | n |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    for r in results:
+        lines.append(
+            f"| {r['model']} | {r['seen']:.3f} | {r['unseen']:.3f} | {r['h']:.3f} | "
+            f"{r['seen_with_fallback']:.3f} | {r['unseen_with_fallback']:.3f} | "
+            f"{r['n_seen']} / {r['n_unseen']} |"
+        )
+    return "\n".join(lines)
+
+
+def main() -> None:
+    cfg = tyro.cli(ScoreConfig)
+    results = score(cfg)
+    print(markdown(results))
+    if cfg.out is not None:
+        cfg.out.parent.mkdir(parents=True, exist_ok=True)
+        cfg.out.write_text(json.dumps(results, indent=2) + "\n")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,44 @@
+"""The committed checkpoints: each loads by name with no arguments, matches its card, and acts."""
+
+from __future__ import annotations
+
+import hashlib
+import json
+
+import numpy as np
+import pytest
+
+import policies
+
+LEARNED = ("graspmamba", "graspmamba-nofusion", "grconvnet", "ggcnn")
+
+
+@pytest.fixture(scope="module")
+def encoder():
+    from policies.text_encoders import build_text_encoder
+
+    return build_text_encoder("minilm")
+
+
+@pytest.mark.parametrize("name", LEARNED)
+def test_checkpoint_loads_matches_its_card_and_acts(name, encoder):
+    path = policies.checkpoint_path(name)
+    assert path is not None and path.is_file(), f"{name}: no committed checkpoint at {path}"
+    assert path.stat().st_size <= 20 * 2**20
+    card = json.loads(path.with_suffix(".json").read_text())
+    assert card["sha256"] == hashlib.sha256(path.read_bytes()).hexdigest()
+    assert card["train_command"].startswith(f"python -m policies.train --model {name} ")
+    assert len(card["data"]["sha256"]) == 64
+    assert {"seen", "unseen", "h"} <= set(card["test_metric"])
+
+    policy = policies.load(name, text_encoder=encoder)
+    assert policy.name == name
+    rng = np.random.default_rng(0)
+    obs = {
+        "rgb": rng.integers(0, 255, (224, 224, 3), dtype=np.uint8),
+        "depth": np.full((224, 224), 0.7, np.float32),
+        "instruction": "pick up the red block",
+    }
+    action = policy.act(obs)
+    assert action.shape == (5,) and np.isfinite(action).all()
+    assert 0 <= action[0] < 224 and 0 <= action[1] < 224 and action[3] > 0

@@ -64,11 +64,9 @@ def train_command(train_config: dict[str, Any]) -> str:
         for f in dataclasses.fields(TrainConfig)
         if f.default is not dataclasses.MISSING
     }
-    parts = ["python -m policies.train"]
+    parts = ["python -m policies.train", f"--model {train_config['model']}"]
     for key, value in train_config.items():
-        if key in defaults and value == defaults[key]:
-            continue
-        if key in ("resume",):
+        if key in ("model", "resume") or (key in defaults and value == defaults[key]):
             continue
         flag = "--" + key.replace("_", "-")
         if isinstance(value, bool):
@@ -129,7 +127,7 @@ def export(cfg: ExportConfig) -> Path:
         rows = [r for r in json.loads(cfg.scores.read_text()) if r["model"] == cfg.name]
         if not rows:
             raise ValueError(f"{cfg.scores} has no row for {cfg.name!r}")
-        card["test_metric"] = rows[-1]
+        card["test_metric"] = {**rows[-1], "checkpoint": target.name}
     (out_dir / f"{cfg.name}.json").write_text(json.dumps(card, indent=2) + "\n")
     return target
 

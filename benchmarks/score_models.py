@@ -12,6 +12,7 @@ Prints a Markdown table and writes ``--out`` (JSON) when given.
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import time
 from dataclasses import dataclass
@@ -70,7 +71,7 @@ def score_split(policy, data: Path, split: str, cfg: ScoreConfig) -> dict[str, f
     if cfg.max_samples is not None:
         dataset = Subset(dataset, range(min(cfg.max_samples, len(dataset))))  # type: ignore[assignment]
     loader = DataLoader(dataset, cfg.batch_size, collate_fn=collate_grasp_samples)
-    strict = type(policy.decode)(**{**policy.decode.__dict__, "fallback_to_argmax": False})
+    strict = dataclasses.replace(policy.decode, fallback_to_argmax=False)
     hits, hits_fallback, total = 0, 0, 0
     for batch in tqdm(loader, desc=f"{policy.name} {split}", leave=False):
         with torch.no_grad():
@@ -95,14 +96,16 @@ def score(cfg: ScoreConfig) -> list[dict]:
     from policies.text_encoders import build_text_encoder
 
     torch.set_num_threads(cfg.threads)
-    encoders: dict[str, object] = {}
+    # One instance per (encoder, weights path): the models share it and its embedding cache.
+    encoders: dict[tuple[str, str | None], object] = {}
     results = []
     for model in cfg.models:
         path = _checkpoint(model)
-        ckpt_encoder = torch.load(path, map_location="cpu", weights_only=False)["text_encoder"]
-        if ckpt_encoder not in encoders:
-            encoders[ckpt_encoder] = build_text_encoder(ckpt_encoder, None, cfg.device)
-        policy = LearnedGraspPolicy.from_checkpoint(path, cfg.device, encoders[ckpt_encoder])
+        ckpt = torch.load(path, map_location="cpu", weights_only=False)
+        key = (ckpt["text_encoder"], ckpt.get("text_encoder_path"))
+        if key not in encoders:
+            encoders[key] = build_text_encoder(*key, cfg.device)
+        policy = LearnedGraspPolicy.from_checkpoint(path, cfg.device, encoders[key])
         started = time.perf_counter()
         seen, unseen = (score_split(policy, cfg.data, split, cfg) for split in cfg.splits)
         results.append(

@@ -43,22 +43,26 @@ def _angle_mod_pi(a: float, b: float) -> float:
     return abs((a - b + math.pi / 2) % math.pi - math.pi / 2)
 
 
-@pytest.fixture
-def layout(tmp_path):
-    size = 128
+def _write_bar_layout(root, instructions: list[str], depth: bool, size: int = 128):
+    """One 128² scene per instruction, each the white RECT bar, all in the train split."""
     stems = []
-    for i in range(4):
+    for i, instruction in enumerate(instructions):
         stems += write_scene(
-            tmp_path,
+            root,
             f"{i:08d}",
             _bar_image(RECT, size),
             "a bar",
             ["white bar"],
-            {0: (f"pick up the white bar {i}", [RECT])},
-            depth=np.full((size, size), 0.7, np.float32),
+            {0: (instruction, [RECT])},
+            depth=np.full((size, size), 0.7, np.float32) if depth else None,
         )
-    write_split(tmp_path, "train", stems)
-    return tmp_path
+    write_split(root, "train", stems)
+    return root
+
+
+@pytest.fixture
+def layout(tmp_path):
+    return _write_bar_layout(tmp_path, [f"pick up the white bar {i}" for i in range(4)], True)
 
 
 def test_targets_fill_the_compact_rectangle() -> None:
@@ -160,19 +164,8 @@ def test_reads_a_base_grasp_anything_layout_without_depth_or_instructions(layout
 
 
 def test_min_zoom_one_keeps_the_camera_scale_and_relations_are_never_rotated(tmp_path) -> None:
-    size = 128
-    stems = []
-    for i, instruction in enumerate(["grasp the bar on the left", "grasp the white bar"] * 4):
-        stems += write_scene(
-            tmp_path,
-            f"{i:08d}",
-            _bar_image(RECT, size),
-            "a bar",
-            ["white bar"],
-            {0: (instruction, [RECT])},
-        )
-    write_split(tmp_path, "train", stems)
-    ds = GraspAnythingDataset(tmp_path, "train", image_size=size, augment=True, min_zoom=1.0)
+    _write_bar_layout(tmp_path, ["grasp the bar on the left", "grasp the white bar"] * 4, False)
+    ds = GraspAnythingDataset(tmp_path, "train", image_size=128, augment=True, min_zoom=1.0)
     rotated_plain = False
     for epoch in range(3):
         ds.set_epoch(epoch)

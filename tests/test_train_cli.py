@@ -201,6 +201,7 @@ def test_export_card_and_scores_describe_the_trained_model(dataset, encoder, tmp
     (row,) = scores
     assert (row["n_seen"], row["n_unseen"]) == (2, 6)
     assert row["h"] == pytest.approx(harmonic_mean(row["seen"], row["unseen"]))
+    assert harmonic_mean(0.6, 0.4) == pytest.approx(0.48) and harmonic_mean(0.0, 0.0) == 0.0
     assert row["seen_with_fallback"] >= row["seen"]  # a fallback can only add hits
     row["model"] = "grconvnet"
     (tmp_path / "scores.json").write_text(json.dumps([row]))

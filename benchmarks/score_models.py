@@ -68,6 +68,8 @@ def score_split(policy, data: Path, split: str, cfg: ScoreConfig) -> dict[str, f
     from policies.models.grasp_decoding import decode_batch, grasp_to_rectangle
 
     dataset = GraspAnythingDataset(data, split, policy.image_size, False, policy.use_depth)
+    if len(dataset) == 0:
+        raise ValueError(f"split {split!r} of {data} has no samples to score (see --splits)")
     if cfg.max_samples is not None:
         dataset = Subset(dataset, range(min(cfg.max_samples, len(dataset))))  # type: ignore[assignment]
     loader = DataLoader(dataset, cfg.batch_size, collate_fn=collate_grasp_samples)

@@ -251,6 +251,13 @@ def train(cfg: TrainConfig, text_encoder: Any = None) -> dict[str, float]:
         min_zoom=cfg.min_zoom,
     )
     val_set = GraspAnythingDataset(cfg.data, cfg.val_split, cfg.image_size, False, cfg.use_depth)
+    for name, split_set in (("training", train_set), ("validation", val_set)):
+        if len(split_set) == 0:
+            split = cfg.train_split if name == "training" else cfg.val_split
+            raise ValueError(
+                f"{name} split {split!r} of {cfg.data} has no samples; pick another with "
+                f"--{'train' if name == 'training' else 'val'}-split or generate more data"
+            )
     if cfg.max_val_samples is not None:
         val_set = Subset(val_set, range(min(cfg.max_val_samples, len(val_set))))  # type: ignore[assignment]
     # Loaders get their own generators: drawing from the global one would shift dropout

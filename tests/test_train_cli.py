@@ -130,6 +130,21 @@ def test_time_boxed_run_continues_exactly(dataset, encoder, tmp_path):
         torch.testing.assert_close(b[key], value, msg=key)
 
 
+def test_empty_splits_are_named(dataset, encoder, tmp_path):
+    import pickle
+
+    from benchmarks.score_models import ScoreConfig, score
+
+    empty = tmp_path / "empty.obj"
+    empty.write_bytes(pickle.dumps([]))
+    with pytest.raises(ValueError, match="validation split .*empty.obj.*no samples"):
+        train(_cfg(dataset, tmp_path / "run", val_split=str(empty)), encoder)
+    train(_cfg(dataset, tmp_path / "run", epochs=1), encoder)
+    cfg = ScoreConfig(data=dataset, models=(str(tmp_path / "run" / "best.pt"),))
+    with pytest.raises(ValueError, match="split .*empty.obj.*no samples"):
+        score(dataclasses.replace(cfg, splits=("test_seen", str(empty))))
+
+
 def test_resume_without_checkpoint_names_the_file(dataset, encoder, tmp_path):
     with pytest.raises(AssetError, match="last.pt"):
         train(_cfg(dataset, tmp_path / "empty", resume=True), encoder)

@@ -13,10 +13,10 @@ per numpy array; arrays appear in the header as ``{"__ndarray__": i, "dtype", "s
 Requests are ``hello``, ``reset {seed}``, ``act {obs}`` and ``close``. Each connected client
 gets its own policy instance, so parallel workers sharing a server do not mix episodes.
 
-``reset`` sends only what a learned policy may see: the episode seed (for the policy's own
-randomness), never the env. Privileged policies (the oracle) read the env in ``reset`` and
-therefore are not supported remotely; their ``reset(None)`` fails and is reported as the
-episode's ``policy_error``.
+``reset`` sends only what a learned policy may see: the episode seed (handed to the policy's
+``seed_episode`` hook, so ``random`` draws the same actions as in-process), never the env.
+Privileged policies (the oracle) read the env in ``reset`` and therefore are not supported
+remotely; their ``reset(None)`` fails and is reported as the episode's ``policy_error``.
 """
 
 from __future__ import annotations

@@ -112,6 +112,10 @@ def export(cfg: ExportConfig) -> Path:
         "size_mb": round(size_mb, 2),
         "sha256": hashlib.sha256(target.read_bytes()).hexdigest(),
         "train_command": train_command(ckpt["train_config"]),
+        # Every stage, oldest first, when the run started from another's weights.
+        "train_commands": [
+            train_command(c) for c in [*ckpt.get("init_chain", []), ckpt["train_config"]]
+        ],
         "train_config": ckpt["train_config"],
         "data": dataset_fingerprint(Path(ckpt["train_config"]["data"])),
         "epoch": ckpt["epoch"],

@@ -6,7 +6,9 @@ AdamW on the map losses (smooth-L1; MSE for GG-CNN), the rectangle metric on the
 split after every epoch, ``OUT/last.pt`` (with optimiser state, also every ``--save-every``
 batches) and ``OUT/best.pt`` (weights only, by validation accuracy), ``OUT/log.csv`` and
 TensorBoard logs when tensorboard is installed. ``--resume`` continues from ``OUT/last.pt``
-at the batch where it stopped: batch order depends only on (seed, epoch).
+at the batch where it stopped: batch order depends only on (seed, epoch). ``--init-from CKPT``
+starts a new run (new optimiser and schedule) from another run's weights, e.g. a second cosine
+cycle; the checkpoints it writes carry the configs of every earlier stage (``init_chain``).
 """
 
 from __future__ import annotations
@@ -109,6 +111,9 @@ class TrainConfig:
     """Also write last.pt every N training batches (0: once per epoch)."""
     resume: bool = False
     """Continue from OUT/last.pt."""
+    init_from: Path | None = None
+    """Start from the weights of this training checkpoint (another run's best.pt or last.pt,
+    same model and architecture), with a fresh optimiser and learning-rate schedule."""
 
 
 def _epoch_order(n: int, seed: int, epoch: int) -> list[int]:
@@ -140,9 +145,16 @@ def decode_config(cfg: TrainConfig):
 
 
 def make_checkpoint(
-    cfg: TrainConfig, model: torch.nn.Module, metrics: dict[str, float], epoch: int, step: int
+    cfg: TrainConfig,
+    model: torch.nn.Module,
+    metrics: dict[str, float],
+    epoch: int,
+    step: int,
+    init_chain: list[dict[str, Any]] | None = None,
 ) -> dict[str, Any]:
-    """The weights-only checkpoint that ``LearnedGraspPolicy.from_checkpoint`` reads."""
+    """The weights-only checkpoint that ``LearnedGraspPolicy.from_checkpoint`` reads.
+    ``init_chain``: train configs of the runs whose weights this one started from, oldest
+    first (see ``--init-from``)."""
     return {
         "format": CHECKPOINT_FORMAT,
         "model": cfg.model,
@@ -157,7 +169,27 @@ def make_checkpoint(
         "epoch": epoch,
         "step": step,
         "train_config": _jsonable(cfg),
+        "init_chain": list(init_chain or []),
     }
+
+
+def load_init_weights(cfg: TrainConfig, model: torch.nn.Module) -> list[dict[str, Any]]:
+    """Load ``cfg.init_from``'s weights into ``model``; returns the chain of train configs
+    that produced them (oldest first)."""
+    assert cfg.init_from is not None
+    path = Path(cfg.init_from)
+    if not path.is_file():
+        raise AssetError(f"--init-from: no checkpoint at {path}")
+    state = torch.load(path, map_location=cfg.device, weights_only=False)
+    if state.get("model") != cfg.model:
+        raise ValueError(f"--init-from: {path} holds a {state.get('model')!r}, not {cfg.model!r}")
+    if state["config"] != model.config_dict():  # type: ignore[operator]
+        raise ValueError(
+            f"--init-from: {path} was built as {state['config']}, this run builds "
+            f"{model.config_dict()}; pass the same architecture flags"  # type: ignore[operator]
+        )
+    model.load_state_dict(state["state_dict"])
+    return [*state.get("init_chain", []), state["train_config"]]
 
 
 @torch.no_grad()
@@ -229,6 +261,7 @@ def train(cfg: TrainConfig, text_encoder: Any = None) -> dict[str, float]:
         optimizer, T_max=max(cfg.epochs, 1), eta_min=cfg.lr * 0.01
     )
     start_epoch, start_step, best = 0, 0, None
+    init_chain = load_init_weights(cfg, model) if cfg.init_from is not None else []
     if cfg.resume:
         if not last_path.is_file():
             raise AssetError(f"--resume: no checkpoint to resume from at {last_path}")
@@ -275,7 +308,7 @@ def train(cfg: TrainConfig, text_encoder: Any = None) -> dict[str, float]:
     writer = _tensorboard(cfg.out)
 
     def save_last(epoch: int, step: int) -> None:
-        ckpt = make_checkpoint(cfg, model, best or {}, epoch, step)
+        ckpt = make_checkpoint(cfg, model, best or {}, epoch, step, init_chain)
         ckpt |= {
             "optimizer": optimizer.state_dict(),
             "scheduler": scheduler.state_dict(),
@@ -322,7 +355,7 @@ def train(cfg: TrainConfig, text_encoder: Any = None) -> dict[str, float]:
         metrics |= {"lr": optimizer.param_groups[0]["lr"], "seconds": time.perf_counter() - started}
         if _better(metrics, best):
             best = {**metrics, "epoch": float(epoch + 1)}
-            _save(make_checkpoint(cfg, model, best, epoch + 1, 0), best_path)
+            _save(make_checkpoint(cfg, model, best, epoch + 1, 0, init_chain), best_path)
         save_last(epoch + 1, 0)
         _log(log_path, {"epoch": epoch + 1, **metrics})
         if writer is not None:

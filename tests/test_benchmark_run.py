@@ -208,9 +208,10 @@ def test_ray_matches_serial(reference: Path, policies_under_test: tuple, tmp_pat
 
 
 @needs_env
-def test_policy_server_matches_in_process(reference: Path, tmp_path: Path) -> None:
+@pytest.mark.parametrize("spec", ["examples/my_policy.py:MyPolicy", "random"])
+def test_policy_server_matches_in_process(reference: Path, tmp_path: Path, spec: str) -> None:
+    # "random" draws its stream from the episode seed, which is all that crosses the wire.
     pytest.importorskip("zmq")
-    spec = "examples/my_policy.py:MyPolicy"
     server = subprocess.Popen(
         [sys.executable, "-m", "benchmarks.policy_server", "--policy", spec,
          "--address", "tcp://127.0.0.1:0"],

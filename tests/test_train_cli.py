@@ -130,6 +130,34 @@ def test_time_boxed_run_continues_exactly(dataset, encoder, tmp_path):
         torch.testing.assert_close(b[key], value, msg=key)
 
 
+def test_init_from_starts_a_new_schedule_from_another_runs_weights(dataset, encoder, tmp_path):
+    from policies.models import build_model
+    from policies.train import _model_kwargs, load_init_weights
+
+    first, second = tmp_path / "first", tmp_path / "second"
+    train(_cfg(dataset, first, epochs=1), encoder)
+    cfg = _cfg(dataset, second, epochs=1, lr=3e-4, init_from=first / "last.pt")
+    model = build_model(cfg.model, **_model_kwargs(cfg, encoder.dim))
+    chain = load_init_weights(cfg, model)
+    source = torch.load(first / "last.pt", weights_only=False)
+    assert chain == [source["train_config"]]
+    for key, value in source["state_dict"].items():
+        torch.testing.assert_close(model.state_dict()[key], value, msg=key)
+
+    train(cfg, encoder)
+    state = torch.load(second / "last.pt", weights_only=False)
+    assert state["init_chain"] == chain and state["scheduler"]["T_max"] == 1  # its own schedule
+    assert state["train_config"]["init_from"] == str(first / "last.pt")
+    with pytest.raises(ValueError, match="same architecture"):
+        load_init_weights(dataclasses.replace(cfg, channel_size=8), build_model(
+            "grconvnet", **_model_kwargs(dataclasses.replace(cfg, channel_size=8), encoder.dim)
+        ))  # fmt: skip
+    with pytest.raises(ValueError, match="holds a 'grconvnet'"):
+        load_init_weights(dataclasses.replace(cfg, model="ggcnn"), model)
+    with pytest.raises(AssetError, match="no checkpoint at"):
+        load_init_weights(dataclasses.replace(cfg, init_from=tmp_path / "none.pt"), model)
+
+
 def test_empty_splits_are_named(dataset, encoder, tmp_path):
     import pickle
 
@@ -237,6 +265,7 @@ def test_export_card_and_scores_describe_the_trained_model(dataset, encoder, tmp
     # The recorded command rebuilds the configuration the checkpoint was trained with.
     args = card["train_command"].split()[3:]
     rebuilt = tyro.cli(TrainConfig, args=args)
+    assert card["train_commands"] == [card["train_command"]]  # one stage: no --init-from
     stored = torch.load(target, weights_only=False)["train_config"]
     assert {k: str(v) if isinstance(v, Path) else v for k, v in vars(rebuilt).items()} == stored
     with pytest.raises(ValueError, match="graspmamba"):

@@ -63,8 +63,12 @@ class TrainConfig:
     """Local weights folder for the text encoder (required for clip)."""
     train_split: str = "train"
     """Training split name or .obj stem list."""
-    val_split: str = "test_seen"
-    """Validation split name or .obj stem list."""
+    val_split: str = "holdout"
+    """Validation split for choosing best.pt: holdout (``holdout_fraction`` of the training
+    scenes, never trained on, so no test split is looked at), a split name or .obj stem list."""
+    holdout_fraction: float = 0.05
+    """Fraction of the training scenes held out when ``val_split`` is holdout (the same scenes
+    for every run on a dataset, whatever its seed, so chained and compared runs agree)."""
     image_size: int = 224
     """Network input side (pixels)."""
     use_depth: bool = False
@@ -274,16 +278,25 @@ def train(cfg: TrainConfig, text_encoder: Any = None) -> dict[str, float]:
         start_epoch, start_step, best = state["epoch"], state["step"], state.get("best")
         torch.set_rng_state(state["torch_rng"])
 
+    from lgrasp_env.datasets import read_split
+    from policies.data import holdout_scenes
+
+    train_stems: Any = cfg.train_split
+    val_stems: Any = cfg.val_split
+    if cfg.val_split == "holdout":
+        train_stems, val_stems = holdout_scenes(
+            read_split(cfg.data, cfg.train_split), cfg.holdout_fraction
+        )
     train_set = GraspAnythingDataset(
         cfg.data,
-        cfg.train_split,
+        train_stems,
         cfg.image_size,
         cfg.augment,
         cfg.use_depth,
         cfg.seed,
         min_zoom=cfg.min_zoom,
     )
-    val_set = GraspAnythingDataset(cfg.data, cfg.val_split, cfg.image_size, False, cfg.use_depth)
+    val_set = GraspAnythingDataset(cfg.data, val_stems, cfg.image_size, False, cfg.use_depth)
     for name, split_set in (("training", train_set), ("validation", val_set)):
         if len(split_set) == 0:
             split = cfg.train_split if name == "training" else cfg.val_split

@@ -68,7 +68,8 @@ def encoder():
 
 
 def _cfg(dataset: Path, out: Path, **kw) -> TrainConfig:
-    base = {"model": "grconvnet", "image_size": SIZE, "batch_size": 2, "epochs": 2, "threads": 1}
+    base = {"model": "grconvnet", "image_size": SIZE, "batch_size": 2, "epochs": 2, "threads": 1,
+            "val_split": "test_seen"}  # fmt: skip
     return TrainConfig(data=dataset, out=out, **{**base, **kw})
 
 
@@ -156,6 +157,27 @@ def test_init_from_starts_a_new_schedule_from_another_runs_weights(dataset, enco
         load_init_weights(dataclasses.replace(cfg, model="ggcnn"), model)
     with pytest.raises(AssetError, match="no checkpoint at"):
         load_init_weights(dataclasses.replace(cfg, init_from=tmp_path / "none.pt"), model)
+
+
+def test_holdout_validation_takes_whole_training_scenes(dataset, encoder, tmp_path):
+    from policies.data import holdout_scenes
+
+    stems = [f"{scene:08d}_{obj}" for scene in range(20) for obj in range(3)]
+    kept, held = holdout_scenes(stems, 0.1)
+    held_scenes = {s.split("_")[0] for s in held}
+    assert len(held_scenes) == 2 and len(held) == 6 and len(kept) == 54
+    assert held_scenes.isdisjoint(s.split("_")[0] for s in kept)  # no image on both sides
+    assert holdout_scenes(stems[::-1], 0.1)[1] == held[::-1]  # depends on the scenes only
+    assert holdout_scenes(stems, 0.1, seed=1)[1] != held
+    with pytest.raises(ValueError, match=r"in \(0, 1\)"):
+        holdout_scenes(stems, 1.0)
+    with pytest.raises(ValueError, match="--val-split"):
+        holdout_scenes(stems[:3], 0.5)  # one scene: nothing left to train on
+
+    # The default validation: one of the six single-sample training scenes, no test split.
+    best = train(_cfg(dataset, tmp_path / "run", epochs=1, val_split="holdout"), encoder)
+    assert best["val_samples"] == 1.0
+    assert TrainConfig(data=dataset, out=tmp_path).val_split == "holdout"
 
 
 def test_empty_splits_are_named(dataset, encoder, tmp_path):

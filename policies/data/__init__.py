@@ -9,11 +9,13 @@ from policies.data.grasp_anything_dataset import (
     draw_grasp_targets,
     rotate_rectangles_90,
 )
+from policies.data.holdout_split import holdout_scenes
 
 __all__ = [
     "GraspAnythingDataset",
     "collate_grasp_samples",
     "crop_resize_rectangles",
     "draw_grasp_targets",
+    "holdout_scenes",
     "rotate_rectangles_90",
 ]

@@ -114,13 +114,14 @@ class GraspAnythingDataset(Dataset):
     """(image, object) samples of a split of the Grasp-Anything layout; see the module doc.
 
     ``split`` is ``"train"``, ``"test_seen"``, ``"test_unseen"``, ``"seen"`` / ``"unseen"``
-    (the Grasp-Anything lists) or a path to a pickled ``.obj`` stem list.
+    (the Grasp-Anything lists), a path to a pickled ``.obj`` stem list, or the stems themselves
+    (a list or tuple).
     """
 
     def __init__(
         self,
         root: str | os.PathLike[str],
-        split: str | os.PathLike[str] = "train",
+        split: str | os.PathLike[str] | Sequence[str] = "train",
         image_size: int = 224,
         augment: bool = False,
         use_depth: bool = False,
@@ -133,7 +134,9 @@ class GraspAnythingDataset(Dataset):
             raise ValueError(f"min_zoom must be in (0, 1], got {min_zoom}")
         self.min_zoom = min_zoom
         self.root = Path(root)
-        self.stems = read_split(self.root, split)
+        self.stems = (
+            [str(s) for s in split] if isinstance(split, list | tuple) else read_split(self.root, split)
+        )
         self.image_size, self.augment, self.use_depth, self.seed = (
             image_size,
             augment,

@@ -28,6 +28,11 @@ def test_checkpoint_loads_matches_its_card_and_acts(name, encoder):
     card = json.loads(path.with_suffix(".json").read_text())
     assert card["sha256"] == hashlib.sha256(path.read_bytes()).hexdigest()
     assert card["train_command"].startswith(f"python -m policies.train --model {name} ")
+    # Every stage, oldest first; the last one is the run the weights come from.
+    assert card["train_commands"][-1] == card["train_command"]
+    assert all(
+        c.startswith(f"python -m policies.train --model {name} ") for c in card["train_commands"]
+    )
     assert len(card["data"]["sha256"]) == 64
     assert {"seen", "unseen", "h"} <= set(card["test_metric"])
 

@@ -74,7 +74,8 @@ def load(name: str, **kwargs: Any) -> Policy:
         raise AssetError(
             f"policy {name!r} needs its checkpoint {path}, which does not exist. "
             f"Train it with `python -m policies.train --model {_train_model(name)} --data DATA "
-            f"--out runs/train-{name}` and copy runs/train-{name}/best.pt to {path}, or load "
+            f"--out runs/train-{name}` and publish it with `python -m policies.export_checkpoint "
+            f"--run runs/train-{name} --name {name}`, or load "
             "another checkpoint with policies.learned_policy.LearnedGraspPolicy.from_checkpoint."
         )
     return _import_attr(entry.target).from_checkpoint(path, **kwargs)

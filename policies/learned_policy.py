@@ -8,6 +8,8 @@ and the decoded rectangles are mapped back to the observation's pixels.
 
 from __future__ import annotations
 
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
@@ -29,7 +31,11 @@ class LearnedGraspPolicy:
         use_depth: bool = False,
         decode: dict[str, Any] | None = None,
         device: str = "cpu",
+        threads: int | None = 1,
     ):
+        """``threads``: CPU threads for inference, fixed so that an action is bit-identical in
+        every process whatever its own setting (torch's CPU kernels sum in a thread-dependent
+        order, so 1 and 2 threads differ in the last bits); None uses the process's setting."""
         from policies.models.grasp_decoding import DecodeConfig
 
         self.model = model.to(device).eval()
@@ -40,13 +46,19 @@ class LearnedGraspPolicy:
         # A policy must always act, so fall back to the best pixel when no peak passes.
         self.decode = DecodeConfig(**{**(decode or {}), "fallback_to_argmax": True})
         self.device = device
+        self.threads = threads
 
     @classmethod
     def from_checkpoint(
-        cls, path: str | Path, device: str = "cpu", text_encoder: Any = None
+        cls,
+        path: str | Path,
+        device: str = "cpu",
+        text_encoder: Any = None,
+        threads: int | None = 1,
     ) -> LearnedGraspPolicy:
         """Load a checkpoint written by ``policies.train``; ``text_encoder`` overrides the
-        encoder named in it (e.g. to share one instance between policies)."""
+        encoder named in it (e.g. to share one instance between policies); ``threads`` as in
+        the constructor."""
         import torch
 
         from policies.models import build_model
@@ -73,6 +85,7 @@ class LearnedGraspPolicy:
             ckpt.get("use_depth", False),
             ckpt.get("decode"),
             device,
+            threads,
         )
 
     def reset(self, env: Any) -> None:
@@ -96,14 +109,15 @@ class LearnedGraspPolicy:
 
         if not observations:
             return []
-        images, transforms = zip(*(self._preprocess(obs) for obs in observations), strict=True)
-        with torch.no_grad():
+        # Everything numeric inside: preprocessing, encoder, network and decoding all run torch
+        # kernels whose results depend on the thread count.
+        with torch.no_grad(), _cpu_threads(self.threads):
+            images, transforms = zip(*(self._preprocess(o) for o in observations), strict=True)
             text = self.text_encoder.encode([str(obs["instruction"]) for obs in observations])
             maps = self.model(torch.stack(images).to(self.device), text.to(self.device))
+            decoded = decode_batch(maps, k, self.decode)
         out = []
-        for grasps, (scale, pad_x, pad_y) in zip(
-            decode_batch(maps, k, self.decode), transforms, strict=True
-        ):
+        for grasps, (scale, pad_x, pad_y) in zip(decoded, transforms, strict=True):
             out.append(
                 [
                     Grasp(
@@ -148,3 +162,19 @@ class LearnedGraspPolicy:
         if self.use_depth:
             x[3] = (x[3] - x[3].mean()).clamp(-1.0, 1.0)
         return x.contiguous(), (size / side, float(pad_x), float(pad_y))
+
+
+@contextmanager
+def _cpu_threads(count: int | None) -> Iterator[None]:
+    """torch's intra-op thread count set to ``count`` inside the block (None: unchanged)."""
+    import torch
+
+    previous = torch.get_num_threads()
+    if count is None or count == previous:
+        yield
+        return
+    torch.set_num_threads(count)
+    try:
+        yield
+    finally:
+        torch.set_num_threads(previous)

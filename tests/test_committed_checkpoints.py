@@ -47,3 +47,27 @@ def test_checkpoint_loads_matches_its_card_and_acts(name, encoder):
     action = policy.act(obs)
     assert action.shape == (5,) and np.isfinite(action).all()
     assert 0 <= action[0] < 224 and 0 <= action[1] < 224 and action[3] > 0
+
+
+def test_actions_do_not_depend_on_the_process_thread_count(encoder):
+    # Benchmark workers run torch with 1 thread, a serial run (and the reproducibility replay)
+    # with the machine's count: the same episode must get the very same action in both.
+    import torch
+
+    rng = np.random.default_rng(1)
+    obs = {
+        "rgb": rng.integers(0, 255, (224, 224, 3), dtype=np.uint8),
+        "depth": np.full((224, 224), 0.7, np.float32),
+        "instruction": "pick up the small red block",
+    }
+    previous = torch.get_num_threads()
+    actions = []
+    try:
+        for threads in (1, 2):
+            torch.set_num_threads(threads)
+            policy = policies.load("grconvnet", text_encoder=encoder)
+            actions.append(np.stack(policy.act_topk(obs, 5)))
+            assert torch.get_num_threads() == threads  # the process setting is restored
+    finally:
+        torch.set_num_threads(previous)
+    np.testing.assert_array_equal(actions[0], actions[1])

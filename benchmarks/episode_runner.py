@@ -22,6 +22,9 @@ from lgrasp_env.exceptions import InvalidActionError
 POLICY_ERROR = "policy_error"
 INVALID_GRASP = "invalid_grasp"
 ENV_ERROR = "env_error"  # the env itself raised: a bug to report, recorded instead of a crash
+# The policy said it found no grasp it trusts (``last_decision["confident"]`` False) and its
+# best guess failed; the env's own verdict is kept in ``env_failure_reason``.
+LOW_CONFIDENCE = "low_confidence"
 
 
 @dataclass(frozen=True, order=True)
@@ -132,6 +135,9 @@ class EpisodeRunner:
             timings["policy_s"] = time.perf_counter() - t0
             # Inside the try: an action that is not numeric at all is the policy's bug too.
             record["action"] = to_jsonable(np.asarray(action, dtype=np.float64).reshape(-1))
+            decision = getattr(policy, "last_decision", None)
+            if isinstance(decision, dict) and decision:
+                record["policy_info"] = to_jsonable(decision)
         except Exception:  # noqa: BLE001  (a policy bug is that policy's result)
             return self._failed(record, POLICY_ERROR, traceback.format_exc(), timings, start)
 
@@ -153,6 +159,9 @@ class EpisodeRunner:
             executed_pose=to_jsonable(step_info.get("executed_pose")),
             warnings=to_jsonable(step_info.get("warnings", [])),
         )
+        if not record["success"] and record.get("policy_info", {}).get("confident") is False:
+            record["env_failure_reason"] = record["failure_reason"]
+            record["failure_reason"] = LOW_CONFIDENCE
         env_timings = step_info.get("timings") or {}
         # The env's own keys (seconds, plus any counters it adds), prefixed to keep them apart.
         timings.update({f"env_{k}": float(v) for k, v in env_timings.items()})

@@ -22,6 +22,7 @@ import numpy as np
 
 from benchmarks.scene_workers import SceneExecutor, SceneTask
 from lgrasp_env.datasets import (
+    ObjectMixture,
     append_manifest,
     read_manifest,
     remove_orphans,
@@ -53,7 +54,13 @@ class MakeDatasetArgs:
     """Address of a running Ray cluster (``--out`` must then be on storage every node shares,
     with the project importable there); local Ray when unset."""
     object_set: str = "primitives"
-    """Object set the envs draw from: ``primitives`` or ``scanned``."""
+    """Object set the envs draw from (``primitives``, ``scanned``, ...) or a mixture for
+    training scenes, ``scanned:3+primitives:1`` (relative weights; a bare name weighs 1)."""
+    test_object_set: str | None = None
+    """Set of the test_seen / test_unseen scenes (default: the first set of ``object_set``)."""
+    layout: Literal["sparse", "packed"] = "sparse"
+    """Scene layout (the envs' ``layout``): ``sparse`` as the -v0 envs, or ``packed`` (convex
+    footprints apart: denser clutter, several times faster on scanned objects)."""
     single_fraction: float = 0.3
     """Fraction of scenes with a single object; the rest are cluttered."""
     test_seen_fraction: float = 0.1
@@ -76,16 +83,28 @@ class MakeDatasetArgs:
         skip = {"out", "samples", "workers", "backend", "ray_address", "max_scenes"}
         return {k: v for k, v in asdict(self).items() if k not in skip}
 
+    def mixture(self) -> ObjectMixture:
+        return ObjectMixture.parse(self.object_set, self.test_object_set)
+
+
+# Fields added after datasets were made: a stored config without them had these values.
+ADDED_FIELDS = {"test_object_set": None, "layout": "sparse"}
+
 
 def plan_scene(args: MakeDatasetArgs, index: int) -> SceneTask:
     """Scene ``index``'s split, env and seed, from its own generator (order-independent)."""
-    u_split, u_single = np.random.default_rng([args.seed, index]).random(2)
+    rng = np.random.default_rng([args.seed, index])
+    u_split, u_single = rng.random(2)
+    mixture = args.mixture()
+    object_set = mixture.test_set
     if u_split < args.test_unseen_fraction:
         split, object_split = "test_unseen", "unseen"
     elif u_split < args.test_unseen_fraction + args.test_seen_fraction:
         split, object_split = "test_seen", "seen"
     else:
         split, object_split = "train", "seen"
+        if not mixture.is_single:  # a third draw: single-set plans stay as they were
+            object_set = mixture.choose(float(rng.random()))
     env_id = ENV_SINGLE if u_single < args.single_fraction else ENV_CLUTTERED
     return SceneTask(
         index,
@@ -95,6 +114,7 @@ def plan_scene(args: MakeDatasetArgs, index: int) -> SceneTask:
         object_split,
         args.seed * SEED_STRIDE + index,
         index // args.shard_size,
+        object_set,
     )
 
 
@@ -103,6 +123,7 @@ def _check_config(args: MakeDatasetArgs) -> None:
     wanted = args.generation_config()
     if path.exists():
         stored = json.loads(path.read_text())
+        stored = {**ADDED_FIELDS, **stored}
         diff = {k: (stored.get(k), v) for k, v in wanted.items() if stored.get(k) != v}
         if diff:
             changes = ", ".join(f"{k}: {old!r} -> {new!r}" for k, (old, new) in diff.items())
@@ -143,6 +164,7 @@ def make_dataset(args: MakeDatasetArgs) -> dict[str, Any]:
             "fractions must lie in [0, 1] with test_seen + test_unseen <= 1, got single "
             f"{fractions[0]}, test_seen {fractions[1]}, test_unseen {fractions[2]}"
         )
+    args.mixture()  # a bad set name or weight fails here, before anything is written
     args.out.mkdir(parents=True, exist_ok=True)
     _check_config(args)
     records = read_manifest(args.out, repair=True)

@@ -35,6 +35,7 @@ class SceneTask:
     object_split: str
     env_seed: int
     shard: int
+    object_set: str = "primitives"
 
 
 def scene_text(names: list[str]) -> str:
@@ -46,7 +47,7 @@ def scene_text(names: list[str]) -> str:
 
 
 class SceneRenderer:
-    """Renders SceneTasks into the layout; holds one env per (env id, object split)."""
+    """Renders SceneTasks into the layout; holds one env per (env id, object set, split)."""
 
     def __init__(self, args: MakeDatasetArgs):
         for var in ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS"):
@@ -55,19 +56,21 @@ class SceneRenderer:
         self.args = args
         self.envs: dict[tuple[str, str], gym.Env] = {}
 
-    def env(self, env_id: str, object_split: str) -> gym.Env:
+    def env(self, env_id: str, object_set: str, object_split: str) -> gym.Env:
         import gymnasium as gym
 
         import lgrasp_env  # noqa: F401  (registers the env ids)
+        from lgrasp_env.datasets.object_mixture import training_object_set
 
-        key = (env_id, object_split)
+        key = (env_id, object_set, object_split)
         if key not in self.envs:
             self.envs[key] = gym.make(
                 env_id,
-                object_set=self.args.object_set,
+                object_set=training_object_set(object_set),
                 object_split=object_split,
                 image_size=self.args.size,
                 randomize=True,
+                layout=self.args.layout,
             )
         return self.envs[key]
 
@@ -77,13 +80,13 @@ class SceneRenderer:
             "index": task.index,
             "seed": task.env_seed,
             "env_id": task.env_id,
-            "object_set": self.args.object_set,
+            "object_set": task.object_set,
             "object_split": task.object_split,
             "split": task.split,
             "image_size": self.args.size,
             "shard": task.shard,
         }
-        env = self.env(task.env_id, task.object_split)
+        env = self.env(task.env_id, task.object_set, task.object_split)
         # A layout that cannot be placed is retried on seeds no other scene uses (a large
         # offset); the seed that worked goes into the manifest, so the scene stays reproducible.
         for attempt in range(MAX_ATTEMPTS):

@@ -74,21 +74,29 @@ def score_split(policy, data: Path, split: str, cfg: ScoreConfig) -> dict[str, f
         dataset = Subset(dataset, range(min(cfg.max_samples, len(dataset))))  # type: ignore[assignment]
     loader = DataLoader(dataset, cfg.batch_size, collate_fn=collate_grasp_samples)
     strict = dataclasses.replace(policy.decode, fallback_to_argmax=False)
-    hits, hits_fallback, total = 0, 0, 0
+    fallback = dataclasses.replace(policy.decode, fallback_to_argmax=True)
+    hits, hits_pixel, hits_fallback, total = 0, 0, 0, 0
     for batch in tqdm(loader, desc=f"{policy.name} {split}", leave=False):
         with torch.no_grad():
             text = policy.text_encoder.encode(batch["instruction"]).to(policy.device)
             maps = policy.model(batch["image"].to(policy.device), text)
         strict_grasps = decode_batch(maps, 1, strict)
-        fallback_grasps = decode_batch(maps, 1, policy.decode)
-        for ours, fallback, gts in zip(
-            strict_grasps, fallback_grasps, batch["grasps"], strict=True
-        ):
+        fallback_grasps = decode_batch(maps, 1, fallback)
+        for ours, best, gts in zip(strict_grasps, fallback_grasps, batch["grasps"], strict=True):
             gts = gts.numpy()
-            hits += int(bool(ours) and rectangle_match(grasp_to_rectangle(ours[0]), gts))
-            hits_fallback += int(rectangle_match(grasp_to_rectangle(fallback[0]), gts))
+            if ours:
+                rect = grasp_to_rectangle(ours[0])
+                hits += int(rectangle_match(rect, gts))
+                # GR-ConvNet's reference code rasterises the rectangles (integer pixels).
+                hits_pixel += int(rectangle_match(rect, gts, method="pixel"))
+            hits_fallback += int(rectangle_match(grasp_to_rectangle(best[0]), gts))
             total += 1
-    return {"accuracy": hits / total, "accuracy_with_fallback": hits_fallback / total, "n": total}
+    return {
+        "accuracy": hits / total,
+        "accuracy_pixel": hits_pixel / total,
+        "accuracy_with_fallback": hits_fallback / total,
+        "n": total,
+    }
 
 
 def score(cfg: ScoreConfig) -> list[dict]:
@@ -117,6 +125,9 @@ def score(cfg: ScoreConfig) -> list[dict]:
                 "seen": seen["accuracy"],
                 "unseen": unseen["accuracy"],
                 "h": harmonic_mean(seen["accuracy"], unseen["accuracy"]),
+                "seen_pixel": seen["accuracy_pixel"],
+                "unseen_pixel": unseen["accuracy_pixel"],
+                "h_pixel": harmonic_mean(seen["accuracy_pixel"], unseen["accuracy_pixel"]),
                 "seen_with_fallback": seen["accuracy_with_fallback"],
                 "unseen_with_fallback": unseen["accuracy_with_fallback"],
                 "n_seen": seen["n"],
@@ -129,12 +140,14 @@ def score(cfg: ScoreConfig) -> list[dict]:
 
 def markdown(results: list[dict]) -> str:
     lines = [
-        "| model | Seen | Unseen | H | Seen (argmax fallback) | Unseen (argmax fallback) | n |",
-        "|---|---|---|---|---|---|---|",
+        "| model | Seen | Unseen | H | H (pixel IoU) | Seen (argmax fallback) | "
+        "Unseen (argmax fallback) | n |",
+        "|---|---|---|---|---|---|---|---|",
     ]
     for r in results:
         lines.append(
             f"| {r['model']} | {r['seen']:.3f} | {r['unseen']:.3f} | {r['h']:.3f} | "
+            f"{r.get('h_pixel', float('nan')):.3f} | "
             f"{r['seen_with_fallback']:.3f} | {r['unseen_with_fallback']:.3f} | "
             f"{r['n_seen']} / {r['n_unseen']} |"
         )

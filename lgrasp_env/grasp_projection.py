@@ -46,6 +46,15 @@ def _pixel_ray_at_height(camera: CameraModel, pixel: np.ndarray, height: float) 
     return origin + t * (near - origin)
 
 
+def _window(centre: float, reach: float, size: int) -> tuple[int, int]:
+    """Index range [start, stop) of the pixels within ``reach`` of ``centre``, clipped."""
+    if not math.isfinite(centre) or not math.isfinite(reach):
+        return 0, size
+    return min(max(int(math.floor(centre - reach)), 0), size), min(
+        max(int(math.ceil(centre + reach)) + 1, 0), size
+    )
+
+
 def lift_rectangle(
     grasp: Grasp, depth: np.ndarray, camera: CameraModel, table_height: float = 0.0
 ) -> LiftedGrasp:
@@ -57,15 +66,19 @@ def lift_rectangle(
     """
     u = grasp.closing_axis_px
     v = np.array([math.sin(grasp.angle), math.cos(grasp.angle)])
-    rows, cols = np.mgrid[0 : depth.shape[0], 0 : depth.shape[1]]
+    half_along, half_across = max(grasp.width / 4, 1.0), max(grasp.height / 2, 1.0)
+    # Only pixels within the rectangle's bounding circle can be inside it: testing that
+    # window instead of the whole image selects the same pixels, ~100x cheaper per candidate.
+    reach = math.hypot(half_along, half_across) + 1.0
+    r0, r1 = _window(grasp.y, reach, depth.shape[0])
+    c0, c1 = _window(grasp.x, reach, depth.shape[1])
+    rows, cols = np.mgrid[r0:r1, c0:c1]
     offset = np.stack([cols - grasp.x, rows - grasp.y], axis=-1)
     along, across = offset @ u, offset @ v
-    inside = (np.abs(along) <= max(grasp.width / 4, 1.0)) & (
-        np.abs(across) <= max(grasp.height / 2, 1.0)
-    )
+    inside = (np.abs(along) <= half_along) & (np.abs(across) <= half_across)
     if inside.any():
         pixels = np.stack([cols[inside], rows[inside]], axis=1).astype(np.float64)
-        points = camera.deproject(pixels, depth[inside])
+        points = camera.deproject(pixels, depth[r0:r1, c0:c1][inside])
         surface = float(np.percentile(points[:, 2], 95)) - table_height
     else:
         surface = 0.0

@@ -18,6 +18,10 @@ import numpy as np
 from lgrasp_env.exceptions import AssetError
 from lgrasp_env.grasp import Grasp
 
+# Opening (m) for the best guess when no grasp passes the threshold: wide enough for most
+# household objects' narrow side (<= 73 mm is graspable), inside the 2F-85's 85 mm.
+FALLBACK_OPENING = 0.07
+
 
 class LearnedGraspPolicy:
     """``act(obs)`` -> best rectangle ``[x, y, angle, width, height]`` (float32) in obs pixels."""
@@ -43,10 +47,14 @@ class LearnedGraspPolicy:
         self.name = model_name
         self.image_size = image_size
         self.use_depth = use_depth
-        # A policy must always act, so fall back to the best pixel when no peak passes.
-        self.decode = DecodeConfig(**{**(decode or {}), "fallback_to_argmax": True})
+        # A policy must always act: when no peak passes the threshold, the best pixel is
+        # executed at FALLBACK_OPENING (its own width map there is usually a sliver), and
+        # ``last_decision`` says so, so the runner can report the episode as low-confidence.
+        self.decode = DecodeConfig(**{**(decode or {}), "fallback_to_argmax": False})
+        self.fallback = DecodeConfig(**{**(decode or {}), "fallback_to_argmax": True})
         self.device = device
         self.threads = threads
+        self.last_decision: dict[str, Any] = {}
 
     @classmethod
     def from_checkpoint(
@@ -116,20 +124,29 @@ class LearnedGraspPolicy:
             text = self.text_encoder.encode([str(obs["instruction"]) for obs in observations])
             maps = self.model(torch.stack(images).to(self.device), text.to(self.device))
             decoded = decode_batch(maps, k, self.decode)
+            confident = [bool(grasps) for grasps in decoded]
+            if not all(confident):
+                fallbacks = decode_batch(maps, 1, self.fallback)
+                decoded = [g or f for g, f in zip(decoded, fallbacks, strict=True)]
         out = []
-        for grasps, (scale, pad_x, pad_y) in zip(decoded, transforms, strict=True):
-            out.append(
-                [
-                    Grasp(
-                        g.x / scale - pad_x,
-                        g.y / scale - pad_y,
-                        g.angle,
-                        g.width / scale,
-                        g.height / scale,
-                    )
-                    for g in grasps
-                ]
-            )
+        for grasps, sure, obs, (scale, pad_x, pad_y) in zip(
+            decoded, confident, observations, transforms, strict=True
+        ):
+            mapped = [
+                Grasp(
+                    g.x / scale - pad_x,
+                    g.y / scale - pad_y,
+                    g.angle,
+                    g.width / scale,
+                    g.height / scale,
+                )
+                for g in grasps
+            ]
+            if not sure:
+                mapped = [_at_least_opening(mapped[0], obs, FALLBACK_OPENING, self.decode)]
+            out.append(mapped)
+        # For act(): what the last (single) prediction rests on.
+        self.last_decision = {"confident": confident[-1], "fallback_opening": FALLBACK_OPENING}
         return out
 
     def _preprocess(self, obs: dict[str, Any]) -> tuple[Any, tuple[float, float, float]]:
@@ -162,6 +179,22 @@ class LearnedGraspPolicy:
         if self.use_depth:
             x[3] = (x[3] - x[3].mean()).clamp(-1.0, 1.0)
         return x.contiguous(), (size / side, float(pad_x), float(pad_y))
+
+
+def _at_least_opening(grasp: Grasp, obs: dict[str, Any], opening: float, decode: Any) -> Grasp:
+    """``grasp`` widened to span ``opening`` metres at its centre's depth (pinhole: pixels =
+    metres * fx / depth); unchanged when already wider or when the depth is unusable."""
+    from dataclasses import replace
+
+    depth = np.asarray(obs.get("depth", np.zeros((0, 0))), dtype=np.float64)
+    fx = float(np.asarray(obs.get("intrinsics", np.eye(3)))[0, 0])
+    h, w = depth.shape[:2] if depth.ndim == 2 else (0, 0)
+    row, col = int(np.clip(grasp.y, 0, max(h - 1, 0))), int(np.clip(grasp.x, 0, max(w - 1, 0)))
+    z = float(depth[row, col]) if h and w else 0.0
+    if not (np.isfinite(z) and z > 0 and np.isfinite(fx) and fx > 0):
+        return grasp
+    width = max(grasp.width, opening * fx / z)
+    return replace(grasp, width=width, height=width * decode.jaw_ratio)
 
 
 @contextmanager

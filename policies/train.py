@@ -109,6 +109,12 @@ class TrainConfig:
     """torch CPU threads."""
     num_workers: int = 0
     """DataLoader worker processes."""
+    decoded_cache: bool = True
+    """Decode every image once into a uint8 cache under DATA/cache (see DecodedImageCache)
+    instead of decoding JPEGs for every item."""
+    precision: Literal["fp32", "bf16"] = "fp32"
+    """Training arithmetic: fp32, or bf16 autocast (CPU with AMX/AVX-512-BF16, or CUDA);
+    weights, optimiser and the selective scan stay fp32."""
     seed: int = 0
     """Seed for weights, batch order, augmentation and dropout."""
     save_every: int = 0
@@ -295,8 +301,11 @@ def train(cfg: TrainConfig, text_encoder: Any = None) -> dict[str, float]:
         cfg.use_depth,
         cfg.seed,
         min_zoom=cfg.min_zoom,
+        decoded_cache=cfg.decoded_cache,
     )
-    val_set = GraspAnythingDataset(cfg.data, val_stems, cfg.image_size, False, cfg.use_depth)
+    val_set = GraspAnythingDataset(
+        cfg.data, val_stems, cfg.image_size, False, cfg.use_depth, decoded_cache=cfg.decoded_cache
+    )
     for name, split_set in (("training", train_set), ("validation", val_set)):
         if len(split_set) == 0:
             split = cfg.train_split if name == "training" else cfg.val_split
@@ -306,6 +315,7 @@ def train(cfg: TrainConfig, text_encoder: Any = None) -> dict[str, float]:
             )
     if cfg.max_val_samples is not None:
         val_set = Subset(val_set, range(min(cfg.max_val_samples, len(val_set))))  # type: ignore[assignment]
+    precompute_text_embeddings(encoder, train_set, val_set)
     # Loaders get their own generators: drawing from the global one would shift dropout
     # masks after a resume.
     val_loader = DataLoader(
@@ -350,9 +360,10 @@ def train(cfg: TrainConfig, text_encoder: Any = None) -> dict[str, float]:
             image = batch["image"].to(cfg.device)
             text = encoder.encode(batch["instruction"])
             target = {k: batch[k].to(cfg.device) for k in ("pos", "cos", "sin", "width")}
-            loss = grasp_map_loss(model(image, text), target, loss_kind, cfg.positive_weight)[
-                "loss"
-            ]  # type: ignore[arg-type]
+            with _autocast(cfg):
+                maps = model(image, text)
+            maps = type(maps)(*(m.float() for m in maps))
+            loss = grasp_map_loss(maps, target, loss_kind, cfg.positive_weight)["loss"]
             optimizer.zero_grad(set_to_none=True)
             loss.backward()
             if cfg.grad_clip > 0:
@@ -381,6 +392,30 @@ def train(cfg: TrainConfig, text_encoder: Any = None) -> dict[str, float]:
     if writer is not None:
         writer.close()
     return best or {}
+
+
+def _autocast(cfg: TrainConfig):
+    if cfg.precision not in ("fp32", "bf16"):
+        raise ValueError(f"precision must be fp32 or bf16, got {cfg.precision!r}")
+    device_type = "cuda" if str(cfg.device).startswith("cuda") else "cpu"
+    return torch.autocast(device_type, torch.bfloat16, enabled=cfg.precision == "bf16")
+
+
+def precompute_text_embeddings(encoder: Any, *datasets: Any, chunk: int = 256) -> int:
+    """Encode every distinct instruction of ``datasets`` once, in large batches, into the
+    encoder's cache (the loop then only looks them up); returns how many there were."""
+    from torch.utils.data import Subset
+
+    texts: dict[str, None] = {}
+    for dataset in datasets:
+        indices = dataset.indices if isinstance(dataset, Subset) else range(len(dataset))
+        base = dataset.dataset if isinstance(dataset, Subset) else dataset
+        for index in indices:
+            texts[base.instruction(int(index))] = None
+    unique = list(texts)
+    for start in range(0, len(unique), chunk):
+        encoder.encode(unique[start : start + chunk])
+    return len(unique)
 
 
 def _log(path: Path, row: dict[str, float]) -> None:

@@ -96,10 +96,11 @@ def test_train_writes_checkpoints_and_resumes_exactly(dataset, encoder, tmp_path
     assert all(math.isfinite(float(r["train_loss"])) for r in rows)
     assert all(r["val_samples"] == "2.0" for r in rows)
 
-    # Epoch 1 takes 3 train + 1 val encodes; crash in epoch 2's second batch.
+    # One encode embeds every instruction up front, then epoch 1 takes 3 train + 1 val
+    # encodes; crash in epoch 2's second batch.
     interrupted = tmp_path / "interrupted"
     with pytest.raises(KeyboardInterrupt):
-        train(_cfg(dataset, interrupted, save_every=1), _CrashAfter(encoder, 6))
+        train(_cfg(dataset, interrupted, save_every=1), _CrashAfter(encoder, 7))
     state = torch.load(interrupted / "last.pt", weights_only=False)
     assert (state["epoch"], state["step"]) == (1, 1)
     train(_cfg(dataset, interrupted, save_every=1, resume=True), encoder)

@@ -22,10 +22,12 @@ from lgrasp_env.datasets.grasp_anything_layout import (
     write_scene,
     write_split,
 )
+from lgrasp_env.datasets.object_mixture import ObjectMixture
 
 __all__ = [
     "SPLIT_FILES",
     "GraspSample",
+    "ObjectMixture",
     "append_manifest",
     "depth_path",
     "image_path",

@@ -84,8 +84,23 @@ def max_object_penetration(model, data, scene: CompiledScene) -> float:
     return deepest
 
 
-def settle(model, data, scene: CompiledScene) -> SettleReport:
-    """Step until every object is at rest (or SETTLE_MAX_TIME passes)."""
+LAYOUTS = ("sparse", "packed")
+
+
+def _object_speed(data, inst, point_speed: bool) -> float:
+    velocity = data.qvel[inst.qvel_address : inst.qvel_address + 6]
+    if not point_speed:
+        return float(np.max(np.abs(velocity)))
+    # Fastest point of the object: a box rocking at 0.01 rad/s in place moves its corners
+    # by a fraction of a millimetre per second, which is at rest for any camera or gripper.
+    linear, angular = np.linalg.norm(velocity[:3]), np.linalg.norm(velocity[3:])
+    return float(linear + angular * inst.model.bounding_radius)
+
+
+def settle(model, data, scene: CompiledScene, point_speed: bool = False) -> SettleReport:
+    """Step until every object is at rest (or SETTLE_MAX_TIME passes). At rest: every
+    velocity component under SETTLE_SPEED (m/s, rad/s), or with ``point_speed`` every point
+    of the object slower than SETTLE_SPEED."""
     import mujoco
 
     check_every = max(1, round(0.05 / model.opt.timestep))
@@ -95,13 +110,7 @@ def settle(model, data, scene: CompiledScene) -> SettleReport:
         for _ in range(check_every):
             mujoco.mj_step(model, data)
         steps += check_every
-        speed = max(
-            (
-                float(np.max(np.abs(data.qvel[i.qvel_address : i.qvel_address + 6])))
-                for i in scene.instances
-            ),
-            default=0.0,
-        )
+        speed = max((_object_speed(data, i, point_speed) for i in scene.instances), default=0.0)
         if speed < SETTLE_SPEED and steps >= 4 * check_every:
             break
     return SettleReport(steps, speed)
@@ -129,8 +138,14 @@ def build_layout(
     rng: np.random.Generator,
     touching_probability: float,
     max_attempts: int = 20,
+    layout: str = "sparse",
 ) -> tuple[list[Placement], SettleReport]:
-    """Place the scene's objects without interpenetration and settle them at rest."""
+    """Place the scene's objects without interpenetration and settle them at rest.
+
+    ``sparse`` (the -v0 scenes): bounding discs kept apart, at rest when every velocity
+    component is small. ``packed``: convex footprints kept apart (see ``sample_placements``),
+    at rest when every point of every object is slow.
+    """
     import mujoco
 
     objects = [inst.model for inst in scene.instances]
@@ -140,7 +155,12 @@ def build_layout(
         set_robot_observe(model, data)
         try:
             placements = sample_placements(
-                objects, arena, rng, touching_probability, graspable_poses_only=len(objects) == 1
+                objects,
+                arena,
+                rng,
+                touching_probability,
+                graspable_poses_only=len(objects) == 1,
+                footprints="hull" if layout == "packed" else "circle",
             )
         except SceneError as error:
             problems = [str(error)]
@@ -150,7 +170,7 @@ def build_layout(
         if max_object_penetration(model, data, scene) > MAX_PENETRATION:
             problems = ["objects interpenetrate"]
             continue
-        report = settle(model, data, scene)
+        report = settle(model, data, scene, point_speed=layout == "packed")
         problems = objects_on_table(data, scene, arena)
         if report.max_speed >= SETTLE_SPEED:
             problems.append(f"objects still moving ({report.max_speed:.4f})")

@@ -58,11 +58,17 @@ class LangGraspEnv(gym.Env):
         max_attempts: int = 1,
         executor: ExecutorConfig | None = None,
         report_timings: bool = True,
+        layout: str = "sparse",
     ):
         if render_mode not in (None, *self.metadata["render_modes"]):
             raise UnknownNameError("render_mode", str(render_mode), self.metadata["render_modes"])
         if action_mode not in ACTION_MODES:
             raise UnknownNameError("action_mode", action_mode, ACTION_MODES)
+        if layout not in episodes.LAYOUTS:
+            raise UnknownNameError("layout", str(layout), episodes.LAYOUTS)
+        # sparse: the -v0 scenes; packed: convex footprints kept apart, which pack elongated
+        # household objects as densely as a person would set them down (training data).
+        self.layout = layout
         self.scene_kind = scene_kind
         self.render_mode = render_mode
         self.action_mode = action_mode
@@ -154,7 +160,8 @@ class LangGraspEnv(gym.Env):
             self.scene = self.builder.activate(objects, self.data)
             try:
                 self.placements, settle_report = episodes.build_layout(
-                    model, self.data, self.scene, self.arena, rng, touching
+                    model, self.data, self.scene, self.arena, rng, touching,
+                    layout=self.layout,
                 )
                 break
             except SceneError:

@@ -59,7 +59,11 @@ class SingleObjectEnv(LangGraspEnv):
     call ``env.render()`` after ``step`` to add them to the video), ``action_mode``,
     ``randomize`` (bool or ``RandomizationConfig``), ``max_attempts``, ``executor``
     (``ExecutorConfig``), ``report_timings`` (wall-clock timings in ``info``; turn off for
-    bit-identical ``info`` between runs, as Gymnasium's ``check_env`` requires).
+    bit-identical ``info`` between runs, as Gymnasium's ``check_env`` requires),
+    ``layout`` ("sparse", the default: objects' bounding discs kept apart, at rest when every
+    velocity component is below 2 mm/s | "packed": their convex table footprints kept apart,
+    at rest when every point moves slower than 2 mm/s; denser clutter, 2-3x faster resets on
+    scanned objects; used for training data).
 
     ## Version History
     * v0: initial release.

@@ -4,7 +4,8 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field, replace
+from typing import Literal
 
 import numpy as np
 
@@ -19,6 +20,15 @@ class Placement:
     position: tuple[float, float, float]
     quat: tuple[float, float, float, float]  # wxyz, object frame → world
     radius: float  # footprint radius used for spacing (m)
+    # Hull footprints only: the convex footprint polygon (K, 2) in world xy.
+    footprint: np.ndarray | None = field(default=None, compare=False, repr=False)
+    footprint_normals: np.ndarray | None = field(default=None, compare=False, repr=False)
+
+
+FOOTPRINTS = ("circle", "hull")
+HULL_GAP = 0.002  # m between footprint polygons (collision meshes never touch at placement)
+MAX_FILL = 0.5  # largest fraction of the workspace that hull footprints may cover
+HULL_TRIES = 100  # tries per object: a free spot that exists is found in a few
 
 
 def quat_multiply(a: Sequence[float], b: Sequence[float]) -> np.ndarray:
@@ -69,16 +79,25 @@ def sample_placements(
     touching_probability: float = 0.0,
     max_tries: int = 200,
     graspable_poses_only: bool = False,
+    footprints: Literal["circle", "hull"] = "circle",
 ) -> list[Placement]:
     """Poses for ``objects`` inside the workspace with disjoint footprints.
 
     With ``touching_probability`` > 0 an object is, with that probability, placed right
     next to one already placed (footprints just touching), so clutter has contacts. With
     ``graspable_poses_only`` a graspable object only takes resting poses that have grasps.
+    ``footprints``: ``circle`` keeps each object's bounding disc apart (the ``-v0`` scenes);
+    ``hull`` keeps convex footprint polygons apart, which packs elongated objects densely.
     """
+    if footprints not in FOOTPRINTS:
+        raise ValueError(f"footprints must be one of {FOOTPRINTS}, got {footprints!r}")
+    pose_indices = [_sample_pose_index(obj, rng, graspable_poses_only) for obj in objects]
+    if footprints == "hull":
+        return _sample_hull_placements(
+            objects, pose_indices, arena, rng, touching_probability, min(max_tries, HULL_TRIES)
+        )
     cx, cy = arena.workspace_center
     hx, hy = arena.workspace_half_size
-    pose_indices = [_sample_pose_index(obj, rng, graspable_poses_only) for obj in objects]
     radii = [
         footprint_radius(o, o.resting_poses[i]) for o, i in zip(objects, pose_indices, strict=True)
     ]
@@ -121,6 +140,111 @@ def sample_placements(
         )
     placements = [placed[i] for i in range(len(objects))]
     return placements
+
+
+def _placement(
+    obj: ObjectModel, pose_index: int, x: float, y: float, yaw: float, radius: float
+) -> Placement:
+    pose = obj.resting_poses[pose_index]
+    yaw_quat = (math.cos(yaw / 2), 0.0, 0.0, math.sin(yaw / 2))
+    quat = quat_multiply(yaw_quat, pose.quat)
+    z = pose.height + 0.002  # a hair above the table; the settle step drops it
+    return Placement(
+        pose_index,
+        (x, y, z),
+        tuple(quat / np.linalg.norm(quat)),
+        radius,  # type: ignore[arg-type]
+    )
+
+
+def _sample_hull_placements(
+    objects: Sequence[ObjectModel],
+    pose_indices: Sequence[int],
+    arena: ArenaConfig,
+    rng: np.random.Generator,
+    touching_probability: float,
+    max_tries: int,
+) -> list[Placement]:
+    """``sample_placements`` with convex footprint polygons (see there)."""
+    from lgrasp_env.scene.object_footprint import (
+        FootprintCollider,
+        edge_normals,
+        footprint,
+        rotate_2d,
+    )
+
+    cx, cy = arena.workspace_center
+    hx, hy = arena.workspace_half_size
+    hulls = [footprint(o, i) for o, i in zip(objects, pose_indices, strict=True)]
+    areas = [_polygon_area(h) for h in hulls]
+    # Random sequential packing rarely beats this density; failing at once lets the env
+    # retry with fewer objects instead of spending every try on a layout that cannot fit.
+    if sum(areas) > MAX_FILL * 4 * hx * hy:
+        raise SceneError(
+            f"footprints cover {sum(areas) / (4 * hx * hy):.0%} of the workspace "
+            f"(at most {MAX_FILL:.0%} can be packed)"
+        )
+    placed: dict[int, Placement] = {}
+    for index in sorted(range(len(objects)), key=lambda i: -areas[i]):
+        obj = objects[index]
+        anchors = list(placed.values())
+        shapes = [(a.footprint, a.footprint_normals) for a in anchors]
+        for _ in range(max_tries):
+            yaw = rng.uniform(-math.pi, math.pi)
+            shape = rotate_2d(hulls[index], yaw)
+            low, high = shape.min(axis=0), shape.max(axis=0)
+            if np.any(high - low > 2 * np.array([hx, hy])):
+                continue  # this yaw does not fit the workspace at all
+            collider = FootprintCollider(shape, shapes, HULL_GAP)  # type: ignore[arg-type]
+            if anchors and rng.random() < touching_probability:
+                k = int(rng.integers(len(anchors)))
+                angle = rng.uniform(-math.pi, math.pi)
+                direction = np.array([math.cos(angle), math.sin(angle)])
+                origin = np.asarray(anchors[k].position[:2])
+                far = anchors[k].radius + float(np.max(np.linalg.norm(shape, axis=1))) + HULL_GAP
+                distance = _touching_distance(collider, k, origin, direction, far)
+                x, y = origin + (distance + rng.uniform(0.0, 0.005)) * direction
+            else:
+                x = rng.uniform(cx - hx - low[0], cx + hx - high[0])
+                y = rng.uniform(cy - hy - low[1], cy + hy - high[1])
+            inside = (
+                cx - hx <= x + low[0]
+                and x + high[0] <= cx + hx
+                and cy - hy <= y + low[1]
+                and y + high[1] <= cy + hy
+            )
+            if inside and not collider.hits(np.array([x, y])):
+                placement = _placement(obj, pose_indices[index], x, y, yaw, 0.0)
+                polygon = shape + (x, y)
+                placed[index] = replace(
+                    placement,
+                    radius=float(np.max(np.linalg.norm(shape, axis=1))),
+                    footprint=polygon,
+                    footprint_normals=edge_normals(polygon),
+                )
+                break
+        else:
+            raise SceneError(f"could not place object {obj.id!r} without overlap")
+    return [placed[i] for i in range(len(objects))]
+
+
+def _touching_distance(collider, index: int, origin, direction, far: float) -> float:
+    """Smallest centre distance along ``direction`` from ``origin`` at which the collider's
+    shape clears placed footprint ``index`` (bisection: two convex shapes overlap on one
+    interval of distances from the anchor)."""
+    near = 0.0
+    for _ in range(10):
+        middle = (near + far) / 2
+        if collider.hits_one(origin + middle * direction, index):
+            near = middle
+        else:
+            far = middle
+    return far
+
+
+def _polygon_area(polygon: np.ndarray) -> float:
+    x, y = polygon[:, 0], polygon[:, 1]
+    return 0.5 * abs(float(np.dot(x, np.roll(y, -1)) - np.dot(y, np.roll(x, -1))))
 
 
 def matrix_to_quat(rotation: np.ndarray) -> np.ndarray:

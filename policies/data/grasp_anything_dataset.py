@@ -127,7 +127,11 @@ class GraspAnythingDataset(Dataset):
         use_depth: bool = False,
         seed: int = 0,
         min_zoom: float = 0.5,
+        decoded_cache: bool = False,
+        cache_dir: str | os.PathLike[str] | None = None,
     ) -> None:
+        """``decoded_cache``: read images from a ``DecodedImageCache`` (decoded once, at the
+        smallest side the zoom augmentation needs) instead of decoding every JPEG per item."""
         if image_size <= 0:
             raise ValueError(f"image_size must be > 0, got {image_size}")
         if not 0.0 < min_zoom <= 1.0:
@@ -144,6 +148,26 @@ class GraspAnythingDataset(Dataset):
             seed,
         )
         self.epoch = 0
+        self.cache = None
+        if decoded_cache and self.stems:
+            from lgrasp_env.datasets import parse_stem
+            from policies.data.decoded_image_cache import DecodedImageCache
+
+            scene_ids = [parse_stem(s)[0] for s in self.stems]
+            source = _load_square_rgb(image_path(self.root, scene_ids[0]))[0].size[0]
+            side = min(source, math.ceil(image_size / min_zoom)) if augment else image_size
+            self.cache = DecodedImageCache(self.root, scene_ids, side, cache_dir)
+
+    def instruction(self, index: int) -> str:
+        """The instruction of item ``index`` (cheap: no image or label is read)."""
+        stem = self.stems[index]
+        path = self.root / "grasp_instructions" / f"{stem}.pkl"
+        if path.exists():
+            import pickle
+
+            with open(path, "rb") as f:
+                return str(pickle.load(f))
+        return read_sample(self.root, stem).instruction
 
     def set_epoch(self, epoch: int) -> None:
         """Draw fresh augmentations: the per-sample generator is seeded by (seed, index, epoch)."""
@@ -155,11 +179,19 @@ class GraspAnythingDataset(Dataset):
     def __getitem__(self, index: int) -> dict[str, Any]:
         stem = self.stems[index]
         sample = read_sample(self.root, stem)
-        rgb, ox, oy = _load_square_rgb(image_path(self.root, sample.scene_id))
-        side = float(rgb.size[0])
         rects = sample.rectangles.copy()
-        rects[:, 0] -= ox
-        rects[:, 1] -= oy
+        if self.cache is not None:
+            source, ox, oy = self.cache.geometry(sample.scene_id)
+            rgb_source = self.cache.image(sample.scene_id)
+            rects[:, 0] -= ox
+            rects[:, 1] -= oy
+            rects = crop_resize_rectangles(rects, (0.0, 0.0, source, source), self.cache.side)
+        else:
+            rgb, ox, oy = _load_square_rgb(image_path(self.root, sample.scene_id))
+            rgb_source = np.asarray(rgb)
+            rects[:, 0] -= ox
+            rects[:, 1] -= oy
+        side = float(rgb_source.shape[0])
 
         k, zoom = 0, 1.0
         if self.augment:
@@ -171,14 +203,23 @@ class GraspAnythingDataset(Dataset):
         box = ((side - crop) / 2, (side - crop) / 2, (side + crop) / 2, (side + crop) / 2)
         size = self.image_size
 
-        rgb_arr = np.rot90(np.asarray(rgb), k).copy()
-        rgb_arr = np.asarray(
-            Image.fromarray(rgb_arr).resize((size, size), Image.Resampling.BILINEAR, box=box),
-            dtype=np.float32,
-        )
+        rgb_arr = np.rot90(rgb_source, k)
+        if rgb_arr.shape[0] == size and zoom == 1.0:
+            rgb_arr = rgb_arr.astype(np.float32)  # the cache is already at the input size
+        else:
+            rgb_arr = np.asarray(
+                Image.fromarray(np.ascontiguousarray(rgb_arr)).resize(
+                    (size, size), Image.Resampling.BILINEAR, box=box
+                ),
+                dtype=np.float32,
+            )
         channels = [(rgb_arr / 255.0 - (rgb_arr / 255.0).mean()).transpose(2, 0, 1)]
         if self.use_depth:
-            channels.append(self._depth(sample.scene_id, k, box, ox, oy)[None])
+            depth_box = box
+            if self.cache is not None:  # depth keeps the source's pixels
+                source = self.cache.geometry(sample.scene_id)[0]
+                depth_box = tuple(v * source / side for v in box)
+            channels.append(self._depth(sample.scene_id, k, depth_box, ox, oy)[None])
         image = np.concatenate(channels, axis=0).astype(np.float32)
 
         rects = crop_resize_rectangles(rotate_rectangles_90(rects, side, k), box, size)

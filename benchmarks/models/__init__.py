@@ -1,0 +1,1 @@
+"""Measurements of the grasp models: training throughput."""

@@ -74,3 +74,27 @@ def test_record_video_writes_the_executed_motion(tmp_path):
     env.close()
     videos = list(tmp_path.glob("*.mp4"))
     assert videos and videos[0].stat().st_size > 10_000
+
+
+def test_rgb_array_renders_only_when_asked():
+    """rgb_array grabs no motion frames in step (Gymnasium: render on render()); the frames
+    rgb_array_list does grab are counted in info["timings"]["render"]."""
+    env = gym.make("LangGrasp-Single-v0", render_mode="rgb_array")
+    obs, _ = env.reset(seed=0)
+    policy = OraclePolicy()
+    policy.reset(env)
+    _, _, _, _, step = env.step(policy.act(obs))
+    assert env.unwrapped._frames == [] and step["timings"]["render"] == 0.0
+    frame = env.render()
+    assert frame.shape == (*env.unwrapped.render_size, 3) and min(frame.shape[:2]) >= 480
+    assert env.unwrapped.last_render_seconds > 0.0
+    env.close()
+
+    env = gym.make("LangGrasp-Single-v0", render_mode="rgb_array_list")
+    obs, _ = env.reset(seed=0)
+    policy.reset(env)
+    _, _, _, _, step = env.step(policy.act(obs))
+    frames = env.render()
+    assert 0.0 < step["timings"]["render"] <= step["timings"]["step"]
+    assert frames[0].shape == (*env.unwrapped.render_size, 3)
+    env.close()

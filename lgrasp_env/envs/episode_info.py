@@ -57,7 +57,8 @@ def reset_info(env) -> dict[str, Any]:
 
 
 def step_info(env, verdict, lifted, parsed, execution, invalid, seconds) -> dict[str, Any]:
-    timings = {"step": seconds, "render": 0.0}
+    # Third-person frames grabbed during the motion (rgb_array_list only).
+    timings = {"step": seconds, "render": getattr(env, "_step_render_seconds", 0.0)}
     warnings: dict[str, int] = {}
     phases: dict[str, float] = {}
     detail = invalid or ""

@@ -43,6 +43,8 @@ class LangGraspEnv(gym.Env):
     """Language-conditioned top-down grasping; see the registered subclasses' docstrings."""
 
     metadata = {"render_modes": ["rgb_array", "rgb_array_list"], "render_fps": 25}
+    # Third-person frames (height, width): the whole arm and table, readable in a video.
+    render_size: tuple[int, int] = (480, 480)
 
     def __init__(
         self,
@@ -243,13 +245,17 @@ class LangGraspEnv(gym.Env):
         start = time.perf_counter()
         model, data, cfg = self.scene.model, self.data, self.executor_config
         self._frames: list[np.ndarray] = []
+        self._frame_counter = 0
+        self._step_render_seconds = 0.0
         execution = None
         invalid = invalid_reason(lifted, self.arena)
         if invalid is not None:
             verdict = Verdict(False, "invalid_grasp", None, 0.0)
         else:
             executor = self._executor()
-            executor.on_control_step = self._grab_frame if self.render_mode else None
+            # Only rgb_array_list needs the motion; rgb_array renders when render() is called.
+            recording = self.render_mode == "rgb_array_list"
+            executor.on_control_step = self._grab_frame if recording else None
             start_heights = {
                 i.instance: float(data.xpos[i.body_id][2]) for i in self.scene.instances
             }
@@ -307,18 +313,26 @@ class LangGraspEnv(gym.Env):
         self._last_obs = self._observation_from_cache()
 
     def _grab_frame(self) -> None:
-        steps = getattr(self, "_frame_counter", 0) + 1
-        self._frame_counter = steps
-        if steps % 2 == 0:
-            self._frames.append(self._renderer().third_person(self.data))
+        self._frame_counter += 1
+        if self._frame_counter % 2 == 0:
+            start = time.perf_counter()
+            self._frames.append(self._renderer().third_person(self.data, self.render_size))
+            self._step_render_seconds += time.perf_counter() - start
 
     def render(self):
+        """``rgb_array``: the current third-person view (rendered now, ``render_size``);
+        ``rgb_array_list``: the frames of the last executed motion (25 fps), or the current
+        view before any step. Seconds spent go to ``last_render_seconds``."""
         if self.render_mode is None or self.scene is None:
             return None
-        if self.render_mode == "rgb_array_list":
-            # The frames of the last executed motion (one every 2 control steps, 25 fps).
-            return list(getattr(self, "_frames", [])) or [self._renderer().third_person(self.data)]
-        return self._renderer().third_person(self.data)
+        start = time.perf_counter()
+        if self.render_mode == "rgb_array_list" and getattr(self, "_frames", None):
+            frames = list(self._frames)
+        else:
+            frame = self._renderer().third_person(self.data, self.render_size)
+            frames = [frame] if self.render_mode == "rgb_array_list" else frame
+        self.last_render_seconds = time.perf_counter() - start
+        return frames
 
     # -- privileged ground truth (oracle, dataset generation) --------------------------------
     def grasp_candidates(self, instance: str | None = None) -> list[GraspCandidate]:

@@ -20,7 +20,12 @@ class SceneRenderer:
 
         self.model = model
         self.height, self.width = height, width
-        self._gl = mujoco.GLContext(max(width, 640), max(height, 480))
+        # The offscreen buffer is the model's offwidth x offheight (MuJoCo's default 640x480).
+        self._gl_size = (
+            max(width, int(model.vis.global_.offwidth)),
+            max(height, int(model.vis.global_.offheight)),
+        )
+        self._gl = mujoco.GLContext(*self._gl_size)
         self._gl.make_current()
         self._context = mujoco.MjrContext(model, mujoco.mjtFontScale.mjFONTSCALE_150)
         mujoco.mjr_setBuffer(mujoco.mjtFramebuffer.mjFB_OFFSCREEN, self._context)
@@ -95,15 +100,43 @@ class SceneRenderer:
         body[is_geom] = self.model.geom_bodyid[geom_ids[segid[is_geom]]]
         return body
 
-    def third_person(self, data, distance: float = 1.5, azimuth: float = 145.0) -> np.ndarray:
+    def third_person(
+        self,
+        data,
+        size: tuple[int, int] = (480, 480),
+        distance: float = 1.9,
+        azimuth: float = 145.0,
+    ) -> np.ndarray:
+        """A free-camera view of the whole robot and table, ``size`` = (height, width).
+
+        Drawn into the corner of the offscreen buffer (at least 640×480), so it may be
+        larger than the observation."""
         import mujoco
 
+        height, width = size
+        if height > self._gl_size[1] or width > self._gl_size[0]:
+            raise ValueError(
+                f"third-person size {size} exceeds the offscreen buffer "
+                f"{self._gl_size[1]}x{self._gl_size[0]} (height x width)"
+            )
         camera = mujoco.MjvCamera()
-        camera.lookat[:] = [0.4, 0.0, 0.1]
-        camera.distance, camera.azimuth, camera.elevation = distance, azimuth, -30.0
-        self._draw(data, camera)
-        mujoco.mjr_readPixels(self._rgb, None, self._rect, self._context)
-        return np.flipud(self._rgb).copy()
+        camera.lookat[:] = [0.3, 0.0, 0.3]
+        camera.distance, camera.azimuth, camera.elevation = distance, azimuth, -25.0
+        rect = mujoco.MjrRect(0, 0, width, height)
+        self._gl.make_current()
+        mujoco.mjv_updateScene(
+            self.model,
+            data,
+            self._option,
+            self._perturb,
+            camera,
+            mujoco.mjtCatBit.mjCAT_ALL,
+            self._scene,
+        )
+        mujoco.mjr_render(rect, self._scene, self._context)
+        pixels = np.empty((height, width, 3), dtype=np.uint8)
+        mujoco.mjr_readPixels(pixels, None, rect, self._context)
+        return np.flipud(pixels).copy()
 
     def close(self) -> None:
         self._context.free()

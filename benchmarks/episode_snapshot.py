@@ -30,8 +30,9 @@ def select_records(records: Sequence[dict[str, Any]], per_cell: int) -> list[dic
     return [r for cell in chosen.values() for r in cell]
 
 
-def annotate(rgb: np.ndarray, record: dict[str, Any]) -> Any:
-    """The observation with the predicted rectangle and the instruction drawn on it."""
+def annotate(rgb: np.ndarray, record: dict[str, Any], banner: bool = True) -> Any:
+    """The observation with the predicted rectangle and (``banner``) the instruction drawn
+    on it."""
     from PIL import Image, ImageDraw
 
     from lgrasp_env.grasp import Grasp
@@ -48,6 +49,8 @@ def annotate(rgb: np.ndarray, record: dict[str, Any]) -> Any:
         # The jaws: the two edges across the closing axis.
         draw.line([points[0], points[3]], fill=(255, 255, 0), width=3)
         draw.line([points[1], points[2]], fill=(255, 255, 0), width=3)
+    if not banner:
+        return image
     outcome = "success" if record.get("success") else str(record.get("failure_reason"))
     draw.rectangle([0, 0, image.width, 30], fill=(0, 0, 0))
     draw.text((4, 2), str(record.get("instruction", ""))[:80], fill="white")

@@ -3,7 +3,8 @@
 The Markdown table has the shape of the GraspMamba paper's robotic table (rows = policies,
 columns = Single and Cluttered) with a Wilson 95 % interval in every cell, followed by the
 failure reasons per cell, mean policy inference time, and an exact McNemar test of each
-policy against the best one on the same (paired) episodes.
+policy against a reference (``--reference``, default the best non-privileged policy) on
+the same (paired) episodes.
 """
 
 from __future__ import annotations
@@ -76,6 +77,22 @@ def best_policy(cells: dict[tuple[str, str], Cell], policies: Sequence[str], env
     return max(policies, key=lambda p: (rate(p), -policies.index(p)))
 
 
+def reference_policy(
+    cells: dict[tuple[str, str], Cell],
+    policies: Sequence[str],
+    env_id: str,
+    reference: str | None = None,
+    privileged: Sequence[str] = (),
+) -> str:
+    """``reference`` if given, else the best policy in the column that is not privileged
+    (the oracle reads ground truth, so comparing learned policies with it says little);
+    the best of all when every policy is privileged."""
+    if reference is not None:
+        return reference
+    fair = [p for p in policies if p not in privileged]
+    return best_policy(cells, fair or list(policies), env_id)
+
+
 def _fmt_cell(interval: Interval, bold: bool) -> str:
     if interval.trials == 0:
         return "—"
@@ -89,10 +106,14 @@ def summary_markdown(
     envs: Sequence[str],
     title: str,
     notes: Sequence[str] = (),
+    reference: str | None = None,
+    privileged: Sequence[str] = (),
 ) -> str:
-    """The whole ``summary.md`` text."""
+    """The whole ``summary.md`` text; the paired tests compare every policy with
+    ``reference_policy(..., reference, privileged)``."""
     cells = build_cells(records, policies, envs)
     best = {env_id: best_policy(cells, policies, env_id) for env_id in envs}
+    refs = {e: reference_policy(cells, policies, e, reference, privileged) for e in envs}
     cols = [env_column(e) for e in envs]
     lines = [f"# {title}", ""]
     lines += [f"> {note}" for note in notes]
@@ -129,17 +150,19 @@ def summary_markdown(
             lines.append(f"| {policy} | {env_column(env_id)} | {failures} | {reasons} |")
     lines.append("")
 
+    how = "chosen with --reference" if reference else "the best non-privileged policy per env"
     lines += [
-        "## Paired comparison with the best policy (exact McNemar)",
+        f"## Paired comparison with the reference ({how}; exact McNemar)",
         "",
-        "`best only` / `other only`: episodes (same seeds) solved by one policy and not the "
-        "other; p is the exact two-sided binomial test on those discordant pairs.",
+        "`reference only` / `other only`: episodes (same seeds) solved by one policy and not "
+        "the other; p is the exact two-sided binomial test on those discordant pairs (how "
+        "likely such a split would be if the two were equally good).",
         "",
-        "| Env | Best | Policy | best only | other only | p |",
+        "| Env | Reference | Policy | reference only | other only | p |",
         "|---|---|---|---|---|---|",
     ]
     for env_id in envs:
-        top = best[env_id]
+        top = refs[env_id]
         for policy in policies:
             if policy == top:
                 continue
@@ -184,51 +207,79 @@ def write_csv(path: Path, records: Sequence[dict[str, Any]]) -> None:
             )
 
 
+def _font(size: int) -> Any:
+    from PIL import ImageFont
+
+    try:  # Pillow >= 10.1 scales its built-in font; older ones have one small bitmap size
+        return ImageFont.load_default(size=size)
+    except TypeError:
+        return ImageFont.load_default()
+
+
 def plot_success(
-    path: Path, records: Sequence[dict[str, Any]], policies: Sequence[str], envs: Sequence[str]
+    path: Path,
+    records: Sequence[dict[str, Any]],
+    policies: Sequence[str],
+    envs: Sequence[str],
+    title: str = "",
 ) -> None:
-    """Grouped bars (one group per env, one bar per policy) with Wilson error bars, as PNG."""
+    """Grouped bars (one group per env, labelled under it; one bar per policy, its rate above
+    the upper whisker of its Wilson 95 % interval), a legend and ``title``, as PNG."""
     from PIL import Image, ImageDraw
 
     cells = build_cells(records, policies, envs)
     palette = [(31, 119, 180), (255, 127, 14), (44, 160, 44), (214, 39, 40), (148, 103, 189),
                (140, 86, 75), (227, 119, 194), (127, 127, 127)]  # fmt: skip
-    rows = (len(policies) + 2) // 3
-    width = max(720, 160 + 90 * len(envs) * max(1, len(policies)))
-    height, left, bottom, top = 400 + 14 * rows, 60, 40 + 14 * rows, 30
+    font, small, bold = _font(15), _font(13), _font(18)
+    bar_w, bar_gap, group_gap, left, right, top = 56, 8, 48, 56, 24, 78
+    group_w = len(policies) * (bar_w + bar_gap) - bar_gap
+    plot_w = len(envs) * group_w + (len(envs) + 1) * group_gap
+    columns = max(1, min(len(policies), (left + plot_w + right) // 200))
+    legend_rows = math.ceil(len(policies) / columns)
+    title = (title or "LangGrasp benchmark").replace("–", "-")  # the built-in font lacks it
+    subtitle = "success rate per policy and env, with its Wilson 95 % interval"
+    measure = ImageDraw.Draw(Image.new("RGB", (1, 1)))
+    text_w = max(measure.textlength(title, font=bold), measure.textlength(subtitle, font=small))
+    width = int(max(left + plot_w + right, left + text_w + right))
+    plot_h = 300
+    height = top + plot_h + 40 + 22 * legend_rows + 10
     image = Image.new("RGB", (width, height), "white")
     draw = ImageDraw.Draw(image)
-    plot_h = height - bottom - top
 
     def y_of(v: float) -> float:
         return top + (1 - v) * plot_h
 
+    draw.text((left, 8), title, fill="black", font=bold)
+    draw.text((left, 34), subtitle, fill=(80, 80, 80), font=small)
     for tick in range(0, 11, 2):
         y = y_of(tick / 10)
-        draw.line([(left, y), (width - 20, y)], fill=(225, 225, 225))
-        draw.text((left - 30, y - 6), f"{tick / 10:.1f}", fill="black")
-    bar_w = 60
-    x = left + 20
+        draw.line([(left, y), (width - right, y)], fill=(225, 225, 225))
+        draw.text((left - 34, y - 8), f"{tick / 10:.1f}", fill="black", font=small)
+    x = left + group_gap + (width - left - right - plot_w) // 2
     for env_id in envs:
         group_start = x
         for i, policy in enumerate(policies):
             iv = cells[policy, env_id].interval
             if iv.trials:
-                colour = palette[i % len(palette)]
-                draw.rectangle([x, y_of(iv.rate), x + bar_w, y_of(0)], fill=colour)
+                draw.rectangle([x, y_of(iv.rate), x + bar_w, y_of(0)], fill=palette[i % 8])
                 cx = x + bar_w / 2
                 draw.line([(cx, y_of(iv.low)), (cx, y_of(iv.high))], fill="black", width=2)
                 for v in (iv.low, iv.high):
                     draw.line([(cx - 8, y_of(v)), (cx + 8, y_of(v))], fill="black", width=2)
-                draw.text((x + 4, y_of(iv.rate) - 14), f"{iv.rate:.2f}", fill="black")
-            x += bar_w + 10
-        draw.text((group_start, y_of(0) + 8), env_column(env_id), fill="black")
-        x += 40
-    draw.line([(left, y_of(0)), (width - 20, y_of(0))], fill="black")
+                label = f"{iv.rate:.2f}"
+                label_w = draw.textlength(label, font=small)
+                draw.text((cx - label_w / 2, y_of(iv.high) - 18), label, fill="black", font=small)
+            x += bar_w + bar_gap
+        name = f"{env_column(env_id)} (n={max(cells[p, env_id].interval.trials for p in policies)})"
+        name_w = draw.textlength(name, font=font)
+        draw.text((group_start + (group_w - name_w) / 2, y_of(0) + 8), name, fill="black",
+                  font=font)  # fmt: skip
+        x = group_start + group_w + group_gap
+    draw.line([(left, y_of(0)), (width - right, y_of(0))], fill="black")
     draw.line([(left, top), (left, y_of(0))], fill="black")
-    draw.text((left, 8), "success rate, Wilson 95 % interval", fill="black")
+    column_w = (width - left - right) // columns
     for i, policy in enumerate(policies):  # legend under the axis
-        lx, ly = left + 220 * (i % 3), y_of(0) + 26 + 14 * (i // 3)
-        draw.rectangle([lx, ly + 2, lx + 10, ly + 12], fill=palette[i % len(palette)])
-        draw.text((lx + 14, ly), policy[:32], fill="black")
+        lx, ly = left + column_w * (i % columns), y_of(0) + 40 + 22 * (i // columns)
+        draw.rectangle([lx, ly + 3, lx + 12, ly + 15], fill=palette[i % len(palette)])
+        draw.text((lx + 18, ly), policy[:28], fill="black", font=font)
     image.save(path)

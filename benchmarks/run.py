@@ -1,13 +1,18 @@
 """The benchmark: every policy on every env over the same seeded episodes, with statistics.
 
+    python -m benchmarks.run                      # quick protocol: every policy, 20 episodes
     python -m benchmarks.run --policies oracle random --episodes 100 --seed 0 --out runs/main
 
-Episode ``i`` of each (env, policy) cell uses seed ``seed + i``, so all policies face the same
+The plan (policies, episodes, workers, output folder) is printed before any episode runs; a
+configuration that cannot run (unknown set, split, policy, env, bad count, missing data) stops
+there with one line and exit status 2. Episode ``i`` of each (env, policy) cell uses seed ``seed + i``, so all policies face the same
 scenes and instructions (a paired design). Records go to ``OUT/episodes.jsonl`` one by one;
 rerunning the same command with the same ``--out`` resumes where it stopped, even after
-``kill -9``. At the end ``OUT/summary.md`` (table with Wilson intervals, failure reasons,
-policy time, exact McNemar tests), ``OUT/episodes.csv``, ``OUT/run.json`` (versions, git
-commit, object manifest hash, machine, command) and ``OUT/success.png`` are written.
+``kill -9`` (without ``--out`` the folder is derived from the set, split, seed, policies and
+envs, so the same command finds it again). At the end ``OUT/summary.md`` (table with Wilson
+intervals, failure reasons, policy time, exact McNemar tests against ``--reference``),
+``OUT/episodes.csv``, ``OUT/run.json`` (versions, git commit, object manifest hash, machine,
+and the history of every command run into the folder) and ``OUT/success.png`` are written.
 """
 
 from __future__ import annotations
@@ -24,14 +29,19 @@ import tyro
 
 from benchmarks.episode_runner import EpisodeTask
 from benchmarks.parallel import Backend
-from lgrasp_env.exceptions import UnknownNameError
+from lgrasp_env.cli_errors import TRACEBACK_VAR, ConfigError, exit_on_config_error
+from lgrasp_env.exceptions import LGraspError, UnknownNameError
 
 DEFAULT_ENVS = ("LangGrasp-Single-v0", "LangGrasp-Cluttered-v0")
 
 
 @dataclass(frozen=True)
 class RunConfig:
-    """Benchmark grasp policies on the LangGrasp envs (results resume with the same --out)."""
+    """Benchmark grasp policies on the LangGrasp envs over the same seeded episodes.
+
+    The default is the quick protocol (20 episodes per env and policy, every core, a few
+    minutes); --episodes 100 is the full one. Prints its plan and output folder first;
+    rerunning the same command resumes into the same folder."""
 
     policies: Annotated[tuple[str, ...], tyro.conf.arg(aliases=("--policy",))] = ()
     """Policy specs: registered names (oracle, random, graspmamba, ...), entry-point names,
@@ -43,52 +53,78 @@ class RunConfig:
     """Object set: primitives (built in) or scanned."""
     object_split: str = "all"
     """Objects to draw from: seen, unseen or all."""
-    episodes: int = 100
-    """Episodes per (env, policy) cell."""
+    episodes: int = 20
+    """Episodes per (env, policy) cell: 20 is the quick protocol, 100 the full one."""
     seed: int = 0
     """Base seed: episode i uses seed + i in every cell."""
     out: Path | None = None
-    """Output folder (default runs/<UTC timestamp>); rerun with the same folder to resume."""
-    workers: int = 1
-    """Parallel workers, one env each."""
+    """Output folder (default runs/<set>-<split>-seed<seed>-<hash of policies and envs>, so
+    the same command resumes into the same folder)."""
+    workers: int = 0
+    """Parallel workers, one env each (0: one per CPU core)."""
     backend: Backend = "process"
     """process: a local spawn pool; ray: Ray actors (local with num_cpus=workers, or --ray-address)."""
     ray_address: str | None = None
     """Address of a running Ray cluster (backend ray only)."""
+    reference: str | None = None
+    """Policy the paired (McNemar) tests compare the others with (default: per env, the best
+    policy that is not privileged, i.e. not the oracle)."""
     videos: int = 0
-    """Save an annotated snapshot (instruction + predicted rectangle) of the first N episodes
-    of each cell under OUT/videos/."""
+    """Write an mp4 of the executed grasp (observation with the predicted rectangle, the
+    robot's motion, instruction and outcome) for the first N episodes of each cell, under
+    OUT/videos/."""
     verify: int = 4
     """After the run, re-run this many finished episodes in fresh envs and check that they
     match their records (evidence of no dependence on episode history; 0: skip)."""
     quiet: bool = False
-    """No progress bar."""
+    """No plan and no progress bar."""
 
 
-def resolve_policies(requested: tuple[str, ...]) -> tuple[list[str], dict[str, str]]:
+@dataclass(frozen=True)
+class RunPlan:
+    """A checked configuration: the policies that load, the output folder, the tasks."""
+
+    config: RunConfig
+    labels: list[str]
+    skipped: dict[str, str]
+    privileged: tuple[str, ...]
+    out: Path
+
+
+def resolve_policies(
+    requested: tuple[str, ...],
+) -> tuple[list[str], dict[str, str], tuple[str, ...]]:
     """Check that each policy loads here; with none requested take every registered one that
-    loads. Returns the labels and, for defaults that were skipped, why."""
+    loads. Returns the labels, why defaults were skipped, and the privileged labels (those
+    that read ground truth, like the oracle)."""
     import policies
     from benchmarks.policy_loading import load_policy
 
     explicit = bool(requested)
     names = list(requested) if explicit else list(policies.available_policies())
-    kept, skipped = [], {}
+    kept, skipped, privileged = [], {}, []
     for name in names:
         try:
             policy = load_policy(name)
         except Exception as error:
+            if explicit and isinstance(error, LGraspError):
+                raise  # already names the problem and the choices
             if explicit:
-                raise
+                raise ConfigError(
+                    f"policy {name!r} failed to load: {type(error).__name__}: {error} "
+                    f"(set {TRACEBACK_VAR}=1 for the traceback)"
+                ) from error
             skipped[name] = f"{type(error).__name__}: {error}"
             continue
+        if getattr(policy, "privileged", False):
+            privileged.append(name)
         closer = getattr(policy, "close", None)
         if callable(closer):
             closer()
         kept.append(name)
     if len(set(kept)) != len(kept):
-        raise ValueError(f"policy specs repeat: {kept}")
-    return kept, skipped
+        raise ConfigError(f"--policies repeats a spec: {kept}")
+    return kept, skipped, tuple(privileged)
 
 
 def absolute_spec(spec: str) -> str:
@@ -108,10 +144,13 @@ def check_envs(envs: tuple[str, ...]) -> None:
         # gym.make accepts "module:EnvId" (import module, which registers EnvId); so do we.
         module, _, bare_id = env_id.rpartition(":")
         if module:
-            importlib.import_module(module)
+            try:
+                importlib.import_module(module)
+            except ImportError as error:
+                raise ConfigError(f"--envs {env_id}: cannot import {module!r}: {error}") from error
         if bare_id not in gym.registry:
             valid = sorted(k for k in gym.registry if k.startswith("LangGrasp"))
-            raise UnknownNameError("env id", env_id, valid)
+            raise UnknownNameError("env id (--envs)", env_id, valid)
 
 
 def make_tasks(config: RunConfig, policy_labels: list[str]) -> list[EpisodeTask]:
@@ -124,54 +163,72 @@ def make_tasks(config: RunConfig, policy_labels: list[str]) -> list[EpisodeTask]
     ]
 
 
+def prepare(config: RunConfig) -> RunPlan:
+    """Check everything that can be checked before any work (raises ``LGraspError``s that
+    name the field and the valid choices); writes nothing."""
+    from benchmarks import run_plan
+
+    run_plan.check_counts(config)
+    run_plan.check_objects(config.object_set, config.object_split)
+    check_envs(config.envs)
+    labels, skipped, privileged = resolve_policies(config.policies)
+    if not labels:
+        raise ConfigError(f"no policy could be loaded: {skipped}")
+    run_plan.check_reference(config.reference, labels)
+    out = config.out or run_plan.default_out(config)
+    if out.exists() and not out.is_dir():
+        raise ConfigError(f"--out {out} exists and is not a folder")
+    return RunPlan(config, labels, skipped, privileged, out)
+
+
 def run(config: RunConfig) -> Path:
     """Run (or resume) the benchmark described by ``config``; returns the output folder."""
-    import json
+    return execute(prepare(config))
 
+
+def execute(plan: RunPlan) -> Path:
+    """Run the checked plan: episodes, then the report."""
     from tqdm import tqdm
 
+    from benchmarks import run_plan
     from benchmarks.parallel import run_tasks
     from benchmarks.report import plot_success, summary_markdown, write_csv
     from benchmarks.reproducibility_check import pick_tasks, replay, summary_lines
     from benchmarks.results_store import ResultsStore
     from benchmarks.run_header import build_header
-    from lgrasp_env.objects.object_set import OBJECT_SPLITS
 
-    if config.object_split not in OBJECT_SPLITS:
-        raise UnknownNameError("object split", config.object_split, OBJECT_SPLITS)
-    if config.episodes < 1:
-        raise ValueError(f"episodes must be >= 1, got {config.episodes}")
-    check_envs(config.envs)
-    labels, skipped = resolve_policies(config.policies)
-    if not labels:
-        raise RuntimeError(f"no policy could be loaded: {skipped}")
-    for name, why in skipped.items():
-        print(f"skipping policy {name}: {why}", file=sys.stderr)
-    out = config.out or Path("runs") / time.strftime("%Y%m%d-%H%M%S", time.gmtime())
-
+    config, labels, out = plan.config, plan.labels, plan.out
     store = ResultsStore(out)
     tasks = make_tasks(config, labels)
     todo = [t for t in tasks if t.key not in store]
     done_before = len(tasks) - len(todo)
-    if done_before:
-        note = " (dropped a torn last line)" if store.dropped_partial_line else ""
-        print(
-            f"resuming {out}: {done_before} of {len(tasks)} episodes already done{note}",
-            file=sys.stderr,
-        )
+    workers = run_plan.cpu_workers(config.workers, len(todo))
+    announcement = run_plan.announce(
+        config, labels, plan.skipped, out, len(tasks), done_before, workers
+    )
+    if config.quiet:  # the resume line stays: scripts read it
+        announcement = "\n".join(line for line in announcement.splitlines() if "resuming" in line)
+    if store.dropped_partial_line:
+        announcement += " (dropped a torn last line)"
+    if announcement:
+        print(announcement, file=sys.stderr, flush=True)
 
     config_dict = {
         k: str(v) if isinstance(v, Path) else v for k, v in dataclasses.asdict(config).items()
     }
     header = build_header(
-        {**config_dict, "policies": labels, "out": str(out)},
+        {**config_dict, "policies": labels, "out": str(out), "workers": workers},
         [(config.object_set, config.object_split)],
     )
+    entry = run_plan.history_entry(header, done_before)
     header.update(
-        skipped_policies=skipped,
+        skipped_policies=plan.skipped,
+        privileged_policies=list(plan.privileged),
         episodes_done_at_start=done_before,
-        started_utc=time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
+        started_utc=entry["started_utc"],
+        history=[*run_plan.previous_history(out / "run.json"), entry],
     )
+    run_plan.write_header(out / "run.json", header)  # an interrupted run keeps its entry
 
     specs = {label: absolute_spec(label) for label in labels}
     start = time.perf_counter()
@@ -186,7 +243,7 @@ def run(config: RunConfig) -> Path:
         )
         for record in run_tasks(
             todo,
-            config.workers,
+            workers,
             config.backend,
             ray_address=config.ray_address,
             policy_specs=specs,
@@ -203,13 +260,6 @@ def run(config: RunConfig) -> Path:
     records = [r for r in store.records() if _key(r) in wanted]
     by_key = {_key(r): r for r in records}
     verified = replay(pick_tasks(tasks, config.verify), by_key, specs)
-    header.update(
-        wall_s=wall_s,
-        episodes_run=len(todo),
-        reproducibility=verified,
-        finished_utc=time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
-    )
-    (out / "run.json").write_text(json.dumps(header, indent=2, default=str) + "\n")
 
     title = (
         f"LangGrasp benchmark: {config.object_set}/{config.object_split} objects, "
@@ -218,18 +268,31 @@ def run(config: RunConfig) -> Path:
     commit = (header["git"].get("commit") or "unknown")[:10]
     notes = [
         f"git {commit}{' (dirty)' if header['git'].get('dirty') else ''}, "
-        f"objects sha256 {_manifest_digest(header)}, {config.workers} worker(s) "
+        f"objects sha256 {_manifest_digest(header)}, {workers} worker(s) "
         f"({config.backend}), wall time {wall_s:.0f} s for {len(todo)} new episodes",
         *summary_lines(verified),
     ]
-    summary = summary_markdown(records, labels, list(config.envs), title, notes)
+    summary = summary_markdown(
+        records, labels, list(config.envs), title, notes, config.reference, plan.privileged
+    )
     (out / "summary.md").write_text(summary)
     write_csv(out / "episodes.csv", records)
-    plot_success(out / "success.png", records, labels, list(config.envs))
+    plot_success(out / "success.png", records, labels, list(config.envs), title)
+    videos: list[Path] = []
     if config.videos > 0:
-        from benchmarks.episode_snapshot import save_snapshots
+        from benchmarks.episode_video import save_videos
 
-        save_snapshots(out / "videos", records, config.videos)
+        videos = save_videos(out / "videos", records, config.videos, quiet=config.quiet)
+    finished = time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())
+    entry.update(finished_utc=finished, episodes_run=len(todo), wall_s=wall_s)
+    header.update(
+        wall_s=wall_s,
+        episodes_run=len(todo),
+        reproducibility=verified,
+        videos=[str(v) for v in videos],
+        finished_utc=finished,
+    )
+    run_plan.write_header(out / "run.json", header)
     print(summary)
     print(f"results in {out}", file=sys.stderr)
     return out
@@ -247,8 +310,14 @@ def _manifest_digest(header: dict[str, Any]) -> str:
     return ", ".join(digests) or "?"
 
 
+PROG = "python -m benchmarks.run"
+
+
 def main() -> None:
-    run(tyro.cli(RunConfig))
+    config = tyro.cli(RunConfig, prog=PROG)
+    with exit_on_config_error(PROG):
+        plan = prepare(config)
+    execute(plan)
 
 
 if __name__ == "__main__":

@@ -13,6 +13,7 @@ class OraclePolicy:
     6-DoF pose when the env's ``action_mode`` is ``"pose"``)."""
 
     name = "oracle"
+    privileged = True  # reads ground truth; reports compare others with a fair reference
 
     def __init__(self) -> None:
         self._env: Any = None

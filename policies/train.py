@@ -1,5 +1,6 @@
 """Train a grasp model on a Grasp-Anything-layout dataset (CPU or CUDA).
 
+    python -m benchmarks.make_dataset --out DIR --samples 10000 --size 416   # first: a dataset
     python -m policies.train --model graspmamba --data DIR --out DIR [--epochs 30 ...]
 
 AdamW on the map losses (smooth-L1; MSE for GG-CNN), the rectangle metric on the validation
@@ -15,16 +16,21 @@ from __future__ import annotations
 
 import csv
 import dataclasses
+import functools
 import math
 import time
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Literal
+from typing import TYPE_CHECKING, Any, Literal
 
-import torch
 import tyro
 
 from lgrasp_env.exceptions import AssetError
+
+if TYPE_CHECKING:
+    import torch
+
+# torch is imported inside the functions that use it, so --help and config errors are fast.
 
 ModelName = Literal["graspmamba", "graspmamba-nofusion", "grconvnet", "ggcnn"]
 LOG_FIELDS = (
@@ -120,7 +126,22 @@ class TrainConfig:
     same model and architecture), with a fresh optimiser and learning-rate schedule."""
 
 
+def _no_grad(function: Any) -> Any:
+    """``torch.no_grad()`` as a decorator that imports torch at call time."""
+
+    @functools.wraps(function)
+    def wrapper(*args: Any, **kwargs: Any) -> Any:
+        import torch
+
+        with torch.no_grad():
+            return function(*args, **kwargs)
+
+    return wrapper
+
+
 def _epoch_order(n: int, seed: int, epoch: int) -> list[int]:
+    import torch
+
     generator = torch.Generator().manual_seed(seed * 100_003 + epoch)
     return torch.randperm(n, generator=generator).tolist()
 
@@ -180,6 +201,8 @@ def make_checkpoint(
 def load_init_weights(cfg: TrainConfig, model: torch.nn.Module) -> list[dict[str, Any]]:
     """Load ``cfg.init_from``'s weights into ``model``; returns the chain of train configs
     that produced them (oldest first)."""
+    import torch
+
     assert cfg.init_from is not None
     path = Path(cfg.init_from)
     if not path.is_file():
@@ -196,7 +219,7 @@ def load_init_weights(cfg: TrainConfig, model: torch.nn.Module) -> list[dict[str
     return [*state.get("init_chain", []), state["train_config"]]
 
 
-@torch.no_grad()
+@_no_grad
 def evaluate(model, loader, encoder, cfg: TrainConfig, loss_kind: str) -> dict[str, float]:
     """Mean map loss and top-1 rectangle accuracy (IoU > 0.25, angle <= 30°) on ``loader``."""
     from lgrasp_env.metrics.rectangle_metric import rectangle_match
@@ -232,6 +255,8 @@ def _better(metrics: dict[str, float], best: dict[str, float] | None) -> bool:
 
 
 def _save(obj: dict[str, Any], path: Path) -> None:
+    import torch
+
     tmp = path.with_suffix(".tmp")
     torch.save(obj, tmp)
     tmp.replace(path)  # a crash mid-write never leaves a torn checkpoint
@@ -240,6 +265,7 @@ def _save(obj: dict[str, Any], path: Path) -> None:
 def train(cfg: TrainConfig, text_encoder: Any = None) -> dict[str, float]:
     """Run training; returns the best validation metrics. ``text_encoder`` (optional) replaces
     the one ``cfg`` names, e.g. to share a loaded encoder between runs."""
+    import torch
     from torch.utils.data import DataLoader, Subset
     from tqdm import tqdm
 
@@ -400,8 +426,27 @@ def _tensorboard(out: Path):
     return SummaryWriter(str(out / "tensorboard"))
 
 
+PROG = "python -m policies.train"
+DESCRIPTION = """Train a grasp model (GraspMamba, its no-fusion ablation, GR-ConvNet or GG-CNN,
+each with a frozen text encoder) on a Grasp-Anything-layout dataset.
+
+First make a dataset (about 10 min for 10k samples on 2 cores):
+
+  python -m benchmarks.make_dataset --out data/lgrasp --samples 10000 --size 416 --workers 2
+
+then train (writes OUT/last.pt, OUT/best.pt, OUT/log.csv; --resume continues a run):
+
+  python -m policies.train --model graspmamba --data data/lgrasp --out runs/train-graspmamba"""
+
+
 def main() -> None:
-    train(tyro.cli(TrainConfig))
+    from lgrasp_env.cli_errors import exit_on_config_error
+    from policies.train_checks import check_train_config
+
+    cfg = tyro.cli(TrainConfig, prog=PROG, description=DESCRIPTION)
+    with exit_on_config_error(PROG):
+        check_train_config(cfg)
+    train(cfg)
 
 
 if __name__ == "__main__":

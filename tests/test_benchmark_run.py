@@ -68,7 +68,7 @@ def _subprocess_env() -> dict[str, str]:
 def _cli_args(out: Path, policies: tuple[str, ...]) -> list[str]:
     return [
         "--policies", *policies, "--envs", *ENVS, "--episodes", str(EPISODES),
-        "--seed", str(SEED), "--out", str(out), "--quiet", "--verify", "0",
+        "--seed", str(SEED), "--out", str(out), "--quiet", "--verify", "0", "--workers", "1",
     ]  # fmt: skip
 
 
@@ -96,7 +96,7 @@ def reference(
     """An uninterrupted serial run in this process."""
     out = tmp_path_factory.mktemp("reference")
     run(RunConfig(policies=policies_under_test, envs=ENVS, episodes=EPISODES, seed=SEED, out=out,
-                  verify=1, quiet=True))  # fmt: skip
+                  workers=1, verify=1, quiet=True))  # fmt: skip
     return out
 
 
@@ -185,6 +185,11 @@ def test_kill_9_then_rerun_equals_uninterrupted_run(
     assert result.returncode == 0, result.stderr[-2000:]
     assert f"{done} of {total} episodes already done" in result.stderr
     assert _outcomes(episodes) == _outcomes(reference / "episodes.jsonl")
+    # run.json keeps both invocations: the killed one never finished.
+    history = json.loads((out / "run.json").read_text())["history"]
+    assert [h["finished_utc"] is None for h in history] == [True, False]
+    assert [h["episodes_done_at_start"] for h in history] == [0, done]
+    assert history[1]["command"][2:] == command[3:]  # [python, .../run.py, *args]
 
 
 @needs_env
@@ -222,7 +227,7 @@ def test_policy_server_matches_in_process(reference: Path, tmp_path: Path, spec:
         address = line.strip().rsplit(" ", 1)[-1]
         assert address.startswith("tcp://127.0.0.1:"), line
         out = run(RunConfig(policies=(address,), envs=ENVS, episodes=EPISODES, seed=SEED,
-                            out=tmp_path / "remote", verify=0, quiet=True))  # fmt: skip
+                            out=tmp_path / "remote", workers=1, verify=0, quiet=True))  # fmt: skip
     finally:
         server.send_signal(signal.SIGINT)
         try:

@@ -58,7 +58,9 @@ def test_benchmark_config_error_is_one_line_exit_2_nothing_written(case: str, tm
 
 def test_benchmark_default_out_config_error_writes_no_runs_folder(tmp_path: Path):
     result = _run(["benchmarks.run", "--object-set", "scaned"], tmp_path)
-    _assert_one_line_exit_2(result, "python -m benchmarks.run", "Valid choices: primitives, scanned")
+    _assert_one_line_exit_2(
+        result, "python -m benchmarks.run", "Valid choices: primitives, scanned"
+    )
     assert not (tmp_path / "runs").exists()
 
 

@@ -1,6 +1,6 @@
 """The benchmark: every policy on every env over the same seeded episodes, with statistics.
 
-    python -m benchmarks.run                      # quick protocol: every policy, 20 episodes
+    python -m benchmarks.run                      # quick protocol: every policy, 30 episodes
     python -m benchmarks.run --policies oracle random --episodes 100 --seed 0 --out runs/main
 
 The plan (policies, episodes, workers, output folder) is printed before any episode runs; a
@@ -39,7 +39,7 @@ DEFAULT_ENVS = ("LangGrasp-Single-v0", "LangGrasp-Cluttered-v0")
 class RunConfig:
     """Benchmark grasp policies on the LangGrasp envs over the same seeded episodes.
 
-    The default is the quick protocol (20 episodes per env and policy, every core, a few
+    The default is the quick protocol (30 episodes per env and policy, every core, a few
     minutes); --episodes 100 is the full one. Prints its plan and output folder first;
     rerunning the same command resumes into the same folder."""
 
@@ -53,8 +53,8 @@ class RunConfig:
     """Object set: primitives (built in) or scanned."""
     object_split: str = "all"
     """Objects to draw from: seen, unseen or all."""
-    episodes: int = 20
-    """Episodes per (env, policy) cell: 20 is the quick protocol, 100 the full one."""
+    episodes: int = 30
+    """Episodes per (env, policy) cell: 30 is the quick protocol, 100 the full one."""
     seed: int = 0
     """Base seed: episode i uses seed + i in every cell."""
     out: Path | None = None

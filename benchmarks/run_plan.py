@@ -22,9 +22,9 @@ from lgrasp_env.cli_errors import ConfigError, require
 from lgrasp_env.exceptions import UnknownNameError
 
 FULL_PROTOCOL_EPISODES = 100
-# Rough wall time of one episode on one core of a 2-core machine (reset + policy + grasp);
-# only for the announced estimate.
-SECONDS_PER_EPISODE = 2.0
+# Rough wall time of one episode on one core of a 2-core machine (reset + policy + grasp,
+# learned policies included; measured 1.1-2 s): only for the announced estimate.
+SECONDS_PER_EPISODE = 1.5
 VIDEO_BACKENDS = ("moviepy", "imageio")
 
 
@@ -104,7 +104,8 @@ def announce(
     """The plan, printed before any episode runs."""
     last_seed = config.seed + config.episodes - 1
     todo = total - done_before
-    minutes = math.ceil(todo / workers) * SECONDS_PER_EPISODE / 60
+    seconds = math.ceil(todo / workers) * SECONDS_PER_EPISODE
+    estimate = f"{seconds / 60:.0f} min" if seconds >= 90 else f"{seconds:.0f} s"
     lines = [
         f"LangGrasp benchmark: {len(labels)} policies x {len(config.envs)} envs x "
         f"{config.episodes} episodes (seeds {config.seed}-{last_seed}) = {total} episodes, "
@@ -112,8 +113,8 @@ def announce(
         f"  policies: {', '.join(labels)}",
         *(f"  skipped:  {name} ({why.splitlines()[0][:120]})" for name, why in skipped.items()),
         f"  envs:     {', '.join(config.envs)}",
-        f"  workers:  {workers} ({config.backend}); roughly {minutes:.0f} min for {todo} "
-        f"episodes at ~{SECONDS_PER_EPISODE:.0f} s per episode per worker",
+        f"  workers:  {workers} ({config.backend}); roughly {estimate} for {todo} episodes "
+        f"(~{SECONDS_PER_EPISODE:g} s per episode per worker, plus start-up)",
     ]
     if config.episodes < FULL_PROTOCOL_EPISODES:
         lines.append(

@@ -133,7 +133,15 @@ class SceneRenderer:
             mujoco.mjtCatBit.mjCAT_ALL,
             self._scene,
         )
-        mujoco.mjr_render(rect, self._scene, self._context)
+        # Shadows triple the cost of a frame under software GL (0.28 vs 0.10 s at 480x480);
+        # this view is for people, so it goes without them. Observations keep theirs.
+        shadow = mujoco.mjtRndFlag.mjRND_SHADOW
+        had_shadows = self._scene.flags[shadow]
+        self._scene.flags[shadow] = False
+        try:
+            mujoco.mjr_render(rect, self._scene, self._context)
+        finally:
+            self._scene.flags[shadow] = had_shadows
         pixels = np.empty((height, width, 3), dtype=np.uint8)
         mujoco.mjr_readPixels(pixels, None, rect, self._context)
         return np.flipud(pixels).copy()

@@ -6,6 +6,7 @@ import gymnasium as gym
 import numpy as np
 import pytest
 
+from lgrasp_env.scene.arena import CAMERA_NAME
 from policies.oracle_policy import OraclePolicy
 
 
@@ -85,13 +86,11 @@ def test_rgb_array_renders_only_when_asked():
     policy.reset(env)
     _, _, _, _, step = env.step(policy.act(obs))
     assert env.unwrapped._frames == [] and step["timings"]["render"] == 0.0
-    from lgrasp_env.scene.arena import CAMERA_NAME as camera
-
     renderer = env.unwrapped._renderer()
-    observed_before = renderer.rgbd(env.unwrapped.data, camera)[0]
+    observed_before = renderer.rgbd(env.unwrapped.data, CAMERA_NAME)[0]
     frame = env.render()
     # The third-person view (drawn without shadows) leaves the policy's camera as it was.
-    assert np.array_equal(renderer.rgbd(env.unwrapped.data, camera)[0], observed_before)
+    assert np.array_equal(renderer.rgbd(env.unwrapped.data, CAMERA_NAME)[0], observed_before)
     assert frame.shape == (*env.unwrapped.render_size, 3) and min(frame.shape[:2]) >= 480
     assert env.unwrapped.last_render_seconds > 0.0
     env.close()

@@ -58,7 +58,7 @@ class CompareArgs:
 
 
 def main() -> None:
-    args = tyro.cli(CompareArgs)
+    args = tyro.cli(CompareArgs, prog="python -m benchmarks.compare_runs")
     problems = compare(args.a, args.b, args.subset)
     shared = len(set(_load(args.a)) & set(_load(args.b)))
     if problems:

@@ -134,7 +134,7 @@ def markdown_table(results: list[dict], threads: int) -> str:
 
 
 def main() -> None:
-    cfg = tyro.cli(SpeedConfig)
+    cfg = tyro.cli(SpeedConfig, prog="python -m benchmarks.model_speed")
     print(markdown_table(run(cfg), cfg.threads))
 
 

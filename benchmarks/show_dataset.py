@@ -93,7 +93,7 @@ def show_dataset(args: ShowDatasetArgs) -> Path:
 def main() -> None:
     import tyro
 
-    print(show_dataset(tyro.cli(ShowDatasetArgs)))
+    print(show_dataset(tyro.cli(ShowDatasetArgs, prog="python -m benchmarks.show_dataset")))
 
 
 if __name__ == "__main__":

@@ -65,4 +65,4 @@ def main(args: Args) -> None:
 if __name__ == "__main__":
     import tyro
 
-    main(tyro.cli(Args))
+    main(tyro.cli(Args, prog="python -m lgrasp_env.objects.scanned.build_cli"))

@@ -259,7 +259,10 @@ def execute(plan: RunPlan) -> Path:
     wanted = {t.key for t in tasks}
     records = [r for r in store.records() if _key(r) in wanted]
     by_key = {_key(r): r for r in records}
-    verified = replay(pick_tasks(tasks, config.verify), by_key, specs)
+    checks = pick_tasks(tasks, config.verify)
+    if checks and not config.quiet:
+        print(f"re-running {len(checks)} episodes in fresh envs to check them", file=sys.stderr)
+    verified = replay(checks, by_key, specs)
 
     title = (
         f"LangGrasp benchmark: {config.object_set}/{config.object_split} objects, "

@@ -30,8 +30,10 @@ RUN_CASES = {
 }
 
 
-def _run(args: list[str], cwd: Path) -> subprocess.CompletedProcess[str]:
-    env = dict(os.environ)
+def _run(
+    args: list[str], cwd: Path, extra_env: dict[str, str] | None = None
+) -> subprocess.CompletedProcess[str]:
+    env = dict(os.environ, **(extra_env or {}))
     env["PYTHONPATH"] = os.pathsep.join(p for p in (str(ROOT), env.get("PYTHONPATH")) if p)
     env.setdefault("MUJOCO_GL", "egl")
     env.pop("LGRASP_TRACEBACK", None)
@@ -62,6 +64,17 @@ def test_benchmark_default_out_config_error_writes_no_runs_folder(tmp_path: Path
         result, "python -m benchmarks.run", "Valid choices: primitives, scanned"
     )
     assert not (tmp_path / "runs").exists()
+
+
+def test_benchmark_missing_scanned_objects_is_one_line_exit_2(tmp_path: Path):
+    objects = tmp_path / "no-objects"
+    result = _run(
+        ["benchmarks.run", "--object-set", "scanned", "--out", "out"],
+        tmp_path,
+        {"LGRASP_OBJECTS": str(objects)},
+    )
+    _assert_one_line_exit_2(result, "python -m benchmarks.run", f"root {objects} does not exist")
+    assert list(tmp_path.iterdir()) == []
 
 
 @pytest.mark.parametrize(

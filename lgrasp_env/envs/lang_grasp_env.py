@@ -45,6 +45,7 @@ class LangGraspEnv(gym.Env):
     metadata = {"render_modes": ["rgb_array", "rgb_array_list"], "render_fps": 25}
     # Third-person frames (height, width): the whole arm and table, readable in a video.
     render_size: tuple[int, int] = (480, 480)
+    last_render_seconds: float = 0.0  # wall time of the last render() call
 
     def __init__(
         self,

@@ -54,9 +54,11 @@ class SingleObjectEnv(LangGraspEnv):
     ## Arguments
     ``object_set`` ("primitives" | "scanned" | an ``ObjectSet``), ``object_split`` ("seen" |
     "unseen" | "all"), ``object_root`` (scanned-object root), ``image_size`` (int or (H, W)),
-    ``render_mode`` (None | "rgb_array" | "rgb_array_list": third-person view; the list mode
-    returns the frames of the last executed motion: with ``gymnasium.wrappers.RecordVideo``
-    call ``env.render()`` after ``step`` to add them to the video), ``action_mode``,
+    ``render_mode`` (None | "rgb_array" | "rgb_array_list": a 480×480 third-person view;
+    "rgb_array" renders it only when ``render()`` is called, so ``step`` costs the same as
+    without rendering; the list mode records the executed motion at 25 fps during ``step``,
+    timed in ``info["timings"]["render"]``, and ``render()`` returns those frames: with
+    ``gymnasium.wrappers.RecordVideo`` call ``env.render()`` after ``step``), ``action_mode``,
     ``randomize`` (bool or ``RandomizationConfig``), ``max_attempts``, ``executor``
     (``ExecutorConfig``), ``report_timings`` (wall-clock timings in ``info``; turn off for
     bit-identical ``info`` between runs, as Gymnasium's ``check_env`` requires).

@@ -5,8 +5,9 @@
 
 The plan (policies, episodes, workers, output folder) is printed before any episode runs; a
 configuration that cannot run (unknown set, split, policy, env, bad count, missing data) stops
-there with one line and exit status 2. Episode ``i`` of each (env, policy) cell uses seed ``seed + i``, so all policies face the same
-scenes and instructions (a paired design). Records go to ``OUT/episodes.jsonl`` one by one;
+there with one line and exit status 2. Episode ``i`` of each (env, policy) cell uses seed
+``seed + i``, so all policies face the same scenes and instructions (a paired design).
+Records go to ``OUT/episodes.jsonl`` one by one;
 rerunning the same command with the same ``--out`` resumes where it stopped, even after
 ``kill -9`` (without ``--out`` the folder is derived from the set, split, seed, policies and
 envs, so the same command finds it again). At the end ``OUT/summary.md`` (table with Wilson
@@ -82,7 +83,8 @@ class RunConfig:
 
 @dataclass(frozen=True)
 class RunPlan:
-    """A checked configuration: the policies that load, the output folder, the tasks."""
+    """A checked configuration: the policies that load (and which are privileged), those
+    skipped and why, and the output folder."""
 
     config: RunConfig
     labels: list[str]
@@ -204,12 +206,11 @@ def execute(plan: RunPlan) -> Path:
     done_before = len(tasks) - len(todo)
     workers = run_plan.cpu_workers(config.workers, len(todo))
     announcement = run_plan.announce(
-        config, labels, plan.skipped, out, len(tasks), done_before, workers
-    )
+        config, labels, plan.skipped, out, len(tasks), done_before, workers,
+        " (dropped a torn last line)" if store.dropped_partial_line else "",
+    )  # fmt: skip
     if config.quiet:  # the resume line stays: scripts read it
         announcement = "\n".join(line for line in announcement.splitlines() if "resuming" in line)
-    if store.dropped_partial_line:
-        announcement += " (dropped a torn last line)"
     if announcement:
         print(announcement, file=sys.stderr, flush=True)
 

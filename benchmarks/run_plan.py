@@ -100,6 +100,7 @@ def announce(
     total: int,
     done_before: int,
     workers: int,
+    resume_note: str = "",
 ) -> str:
     """The plan, printed before any episode runs."""
     last_seed = config.seed + config.episodes - 1
@@ -123,7 +124,7 @@ def announce(
         )
     lines.append(f"  output:   {out}/ (summary.md, episodes.jsonl, success.png, run.json)")
     if done_before:
-        lines.append(f"resuming {out}: {done_before} of {total} episodes already done")
+        lines.append(f"resuming {out}: {done_before} of {total} episodes already done{resume_note}")
     return "\n".join(lines)
 
 

@@ -421,6 +421,8 @@ def train(cfg: TrainConfig, text_encoder: Any = None) -> dict[str, float]:
 
 
 def _autocast(cfg: TrainConfig):
+    import torch
+
     if cfg.precision not in ("fp32", "bf16"):
         raise ValueError(f"precision must be fp32 or bf16, got {cfg.precision!r}")
     device_type = "cuda" if str(cfg.device).startswith("cuda") else "cpu"

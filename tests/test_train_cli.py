@@ -293,3 +293,17 @@ def test_export_card_and_scores_describe_the_trained_model(dataset, encoder, tmp
     assert {k: str(v) if isinstance(v, Path) else v for k, v in vars(rebuilt).items()} == stored
     with pytest.raises(ValueError, match="graspmamba"):
         export(dataclasses.replace(cfg, name="graspmamba"))  # the run holds a grconvnet
+
+
+def test_bf16_training_learns_and_keeps_fp32_weights(dataset, encoder, tmp_path):
+    from policies.train import _autocast
+
+    out = tmp_path / "bf16"
+    train(_cfg(dataset, out, epochs=2, precision="bf16", lr=3e-3), encoder)
+    with open(out / "log.csv") as f:
+        losses = [float(r["train_loss"]) for r in csv.DictReader(f)]
+    assert all(math.isfinite(v) for v in losses) and losses[1] < losses[0]
+    state = torch.load(out / "last.pt", weights_only=False)
+    assert all(v.dtype == torch.float32 for v in state["state_dict"].values() if v.is_floating_point())
+    with pytest.raises(ValueError, match="precision must be fp32 or bf16"):
+        _autocast(_cfg(dataset, out, precision="fp16"))

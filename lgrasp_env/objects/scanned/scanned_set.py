@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import multiprocessing
 import os
 from collections.abc import Iterator, Sequence
 from concurrent.futures import ProcessPoolExecutor, as_completed
@@ -79,7 +80,10 @@ def build_objects(
                 yield _build_one(job)
                 bar.update()
         else:
-            with ProcessPoolExecutor(max_workers=workers) as pool:
+            # spawn, never fork: the caller may already run threads (tqdm's monitor, torch's
+            # pool), and forked children deadlock inside coacd's native threaded code.
+            context = multiprocessing.get_context("spawn")
+            with ProcessPoolExecutor(max_workers=workers, mp_context=context) as pool:
                 futures = [pool.submit(_build_one, job) for job in jobs]
                 for future in as_completed(futures):
                     yield future.result()

@@ -4,7 +4,9 @@ Every record is flushed and fsync'ed as soon as its episode ends, so a run kille
 point (even ``kill -9``) loses at most the line being written. Reopening the store reads the
 finished episodes back, drops a truncated last line, and lets the runner skip what is done.
 ``finalize()`` rewrites the file in canonical key order, so an interrupted and resumed run
-leaves the same file as an uninterrupted one (timings aside).
+leaves the same file as an uninterrupted one (timings aside). An open store holds the folder's
+``OutputLock``: a second writer is refused (``OutputInUseError`` naming the holder) instead of
+the two rewriting each other's records away.
 """
 
 from __future__ import annotations
@@ -15,6 +17,7 @@ from collections.abc import Iterable, Iterator
 from pathlib import Path
 from typing import Any
 
+from benchmarks.output_lock import OutputInUseError, OutputLock  # noqa: F401  (re-exported)
 from lgrasp_env.exceptions import LGraspError
 
 EPISODES_FILE = "episodes.jsonl"
@@ -43,11 +46,16 @@ class ResultsStore:
     def __init__(self, out_dir: str | os.PathLike[str]):
         self.out_dir = Path(out_dir)
         self.out_dir.mkdir(parents=True, exist_ok=True)
+        self.lock = OutputLock(self.out_dir)  # before reading: a live writer may be mid-line
         self.path = self.out_dir / EPISODES_FILE
         self._records: dict[EpisodeKey, dict[str, Any]] = {}
         self.dropped_partial_line = False
-        self._load()
-        self._file = self.path.open("a", encoding="utf-8")
+        try:
+            self._load()
+            self._file = self.path.open("a", encoding="utf-8")
+        except BaseException:
+            self.lock.release()
+            raise
 
     def _load(self) -> None:
         if not self.path.exists():
@@ -121,6 +129,7 @@ class ResultsStore:
 
     def close(self) -> None:
         self._file.close()
+        self.lock.release()
 
     def __enter__(self) -> ResultsStore:
         return self

@@ -118,3 +118,46 @@ def test_reproducibility_check_picks_latest_of_each_stretch() -> None:
         [{"episode": list(tasks[9].key), "identical": False, "differing_fields": ["success"]}]
     )
     assert lines[0].startswith("**Warning: not reproducible.** 1 of 1 episodes")
+
+
+def test_a_second_writer_of_the_same_folder_is_refused_naming_the_holder(tmp_path: Path) -> None:
+    import os
+
+    from benchmarks.results_store import OutputInUseError
+
+    first = ResultsStore(tmp_path)
+    first.append(make_record("LangGrasp-Single-v0", "oracle", 0))
+    with pytest.raises(OutputInUseError, match=rf"another run \(pid {os.getpid()} on .*--out"):
+        ResultsStore(tmp_path)
+    # The refused writer touched nothing; the holder goes on.
+    first.append(make_record("LangGrasp-Single-v0", "oracle", 1))
+    first.finalize()
+    first.close()
+    with ResultsStore(tmp_path) as again:  # released on close
+        assert len(again) == 2
+
+
+def test_the_lock_of_a_killed_run_is_released(tmp_path: Path) -> None:
+    import os
+    import signal
+    import subprocess
+    import sys
+
+    from benchmarks.results_store import OutputInUseError
+
+    root = Path(__file__).resolve().parents[1]
+    holder = subprocess.Popen(
+        [sys.executable, "-c", "import sys, time\nfrom benchmarks.results_store import "
+         f"ResultsStore\ns = ResultsStore({str(tmp_path)!r})\nprint('held', flush=True)\n"
+         "time.sleep(120)"],
+        cwd=root, stdout=subprocess.PIPE, text=True,
+        env={**os.environ, "PYTHONPATH": str(root)},
+    )  # fmt: skip
+    try:
+        assert holder.stdout is not None and holder.stdout.readline().strip() == "held"
+        with pytest.raises(OutputInUseError, match=f"pid {holder.pid} "):
+            ResultsStore(tmp_path)
+    finally:
+        holder.send_signal(signal.SIGKILL)
+        holder.wait()
+    ResultsStore(tmp_path).close()  # kill -9 freed it: the kernel drops the lock

@@ -12,6 +12,7 @@ from __future__ import annotations
 import math
 import time
 import traceback
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
@@ -20,8 +21,14 @@ import numpy as np
 from lgrasp_env.exceptions import InvalidActionError
 
 POLICY_ERROR = "policy_error"
+# The policy ended its process or tried to (SystemExit, os._exit, a segfault): contained by
+# the runner or its supervisor, it costs that one episode.
+POLICY_CRASH = "policy_crash"
+POLICY_TIMEOUT = "policy_timeout"  # the policy did not answer within --policy-timeout
 INVALID_GRASP = "invalid_grasp"
 ENV_ERROR = "env_error"  # the env itself raised: a bug to report, recorded instead of a crash
+# Phases an episode reports to a supervisor: the policy's turn (timed) and the env's.
+PolicyPhaseHook = Callable[[str, dict[str, Any]], None]
 
 
 @dataclass(frozen=True, order=True)
@@ -63,9 +70,17 @@ class EpisodeRunner:
     """Runs ``EpisodeTask``s in this process, caching envs and policies."""
 
     def __init__(
-        self, env_kwargs: dict[str, Any] | None = None, policy_specs: dict[str, str] | None = None
+        self,
+        env_kwargs: dict[str, Any] | None = None,
+        policy_specs: dict[str, str] | None = None,
+        phase_hook: PolicyPhaseHook | None = None,
     ):
-        self.env_kwargs = dict(env_kwargs or {})
+        """``phase_hook(phase, record)`` is called with ``"policy"`` (and the record so far)
+        right before the policy's code runs and with ``"env"`` right after, so a supervisor in
+        another process can time the policy and say whose fault a dead worker was."""
+        # Timings are wall-clock and thus off by default in the env; the records keep them.
+        self.env_kwargs = {"report_timings": True, **(env_kwargs or {})}
+        self.phase_hook = phase_hook
         # label → spec to load (e.g. a file path made absolute, for workers in another cwd)
         self.policy_specs = dict(policy_specs or {})
         self._envs: dict[tuple[str, str, str], Any] = {}
@@ -123,6 +138,8 @@ class EpisodeRunner:
 
         try:
             policy = self.policy(task.policy)
+            if self.phase_hook is not None:
+                self.phase_hook("policy", record)
             seed_hook = getattr(policy, "seed_episode", None)
             if callable(seed_hook):
                 seed_hook(task.seed)
@@ -134,6 +151,12 @@ class EpisodeRunner:
             record["action"] = to_jsonable(np.asarray(action, dtype=np.float64).reshape(-1))
         except Exception:  # noqa: BLE001  (a policy bug is that policy's result)
             return self._failed(record, POLICY_ERROR, traceback.format_exc(), timings, start)
+        except (SystemExit, GeneratorExit):  # the policy tried to end the run: contain it
+            self._policies.pop(task.policy, None)
+            return self._failed(record, POLICY_CRASH, traceback.format_exc(), timings, start)
+        finally:
+            if self.phase_hook is not None:
+                self.phase_hook("env", record)
 
         try:
             _, _, _, _, step_info = env.step(action)

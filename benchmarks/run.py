@@ -24,6 +24,7 @@ import tyro
 
 from benchmarks.episode_runner import EpisodeTask
 from benchmarks.parallel import Backend
+from benchmarks.supervised_runner import DEFAULT_POLICY_TIMEOUT_S
 from lgrasp_env.exceptions import UnknownNameError
 
 DEFAULT_ENVS = ("LangGrasp-Single-v0", "LangGrasp-Cluttered-v0")
@@ -63,6 +64,9 @@ class RunConfig:
     match their records (evidence of no dependence on episode history; 0: skip)."""
     quiet: bool = False
     """No progress bar."""
+    policy_timeout: float | None = DEFAULT_POLICY_TIMEOUT_S
+    """Seconds a policy may take for one episode (reset + act) before that episode is recorded
+    as policy_timeout and its worker restarted; None: no limit."""
 
 
 def resolve_policies(requested: tuple[str, ...]) -> tuple[list[str], dict[str, str]]:
@@ -190,6 +194,7 @@ def run(config: RunConfig) -> Path:
             config.backend,
             ray_address=config.ray_address,
             policy_specs=specs,
+            policy_timeout=config.policy_timeout,
         ):
             store.append(record)
             progress.update(1)

@@ -56,7 +56,7 @@ def main(args: Args) -> None:
     )
     print("|---|---|---|---|---|---|---|---|")
     for env_id in args.envs:
-        env = gym.make(env_id, object_set=args.object_set)
+        env = gym.make(env_id, object_set=args.object_set, report_timings=True)
         policy = OraclePolicy()
         rows = []
         for seed in range(args.episodes):

@@ -14,6 +14,11 @@ class InvalidActionError(LGraspError, ValueError):
     """An action (grasp) is malformed: NaN, out of range, wrong shape. Names the field."""
 
 
+class EnvArgumentError(LGraspError, ValueError):
+    """An env constructor argument is out of range or of the wrong type. Names it and the
+    valid range."""
+
+
 class UnknownNameError(LGraspError, KeyError):
     """A name (object, object set, policy, env option) is not one of the valid choices."""
 

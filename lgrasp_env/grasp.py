@@ -18,6 +18,35 @@ import numpy.typing as npt
 from lgrasp_env.exceptions import InvalidActionError
 
 RECTANGLE_FIELDS = ("x", "y", "angle", "width", "height")
+POSE_FIELDS = ("x", "y", "z", "qw", "qx", "qy", "qz", "opening")
+# Narrower than this the rectangle has no closing direction left (its two ends coincide in
+# floating point and the lifted pose would be NaN).
+MIN_WIDTH_PX = 0.01
+# Actions are float32 boxes: a value beyond float32 is not a number the space can hold.
+FLOAT32_MAX = float(np.finfo(np.float32).max)
+
+
+def _as_numbers(action: object, fields: tuple[str, ...], kind: str) -> np.ndarray:
+    """``action`` as a flat float64 array of ``len(fields)`` numbers, else InvalidActionError."""
+    described = f"a {kind} action is {len(fields)} numbers [{', '.join(fields)}]"
+    if isinstance(action, str | bytes | dict):
+        raise InvalidActionError(f"{described}, got a {type(action).__name__}: {action!r:.80}")
+    try:
+        a = np.asarray(action, dtype=np.float64).reshape(-1)
+    except (TypeError, ValueError) as error:
+        raise InvalidActionError(f"{described}, got {action!r:.80} ({error})") from None
+    if a.shape != (len(fields),):
+        raise InvalidActionError(
+            f"a {kind} action has {len(fields)} fields {fields}, got shape {np.shape(action)}"
+        )
+    for name, value in zip(fields, a, strict=True):
+        if not math.isfinite(value):
+            raise InvalidActionError(f"grasp field {name!r} is not finite: {value}")
+        if abs(value) > FLOAT32_MAX:
+            raise InvalidActionError(
+                f"grasp field {name!r} = {value:g} is beyond float32 (|value| <= {FLOAT32_MAX:g})"
+            )
+    return a
 
 
 def wrap_angle_half_pi(angle: float) -> float:
@@ -37,11 +66,7 @@ class Grasp:
 
     @classmethod
     def from_action(cls, action: npt.ArrayLike) -> Grasp:
-        a = np.asarray(action, dtype=np.float64).reshape(-1)
-        if a.shape != (5,):
-            raise InvalidActionError(
-                f"a rectangle action has 5 fields {RECTANGLE_FIELDS}, got shape {np.shape(action)}"
-            )
+        a = _as_numbers(action, RECTANGLE_FIELDS, "rectangle")
         return cls(*(float(v) for v in a))
 
     def to_action(self) -> np.ndarray:
@@ -55,6 +80,10 @@ class Grasp:
                 raise InvalidActionError(f"grasp field {field!r} is not finite: {value}")
         if self.width <= 0:
             raise InvalidActionError(f"grasp field 'width' (opening) must be > 0, got {self.width}")
+        if self.width < MIN_WIDTH_PX:
+            raise InvalidActionError(
+                f"grasp field 'width' (opening) must be >= {MIN_WIDTH_PX} px, got {self.width:g}"
+            )
         if self.height <= 0:
             raise InvalidActionError(
                 f"grasp field 'height' (jaw size) must be > 0, got {self.height}"
@@ -105,22 +134,17 @@ class GraspPose:
 
     @classmethod
     def from_action(cls, action: npt.ArrayLike) -> GraspPose:
-        a = np.asarray(action, dtype=np.float64).reshape(-1)
-        if a.shape != (8,):
-            raise InvalidActionError(
-                "a pose action has 8 fields [x, y, z, qw, qx, qy, qz, opening], "
-                f"got shape {np.shape(action)}"
-            )
-        names = ("x", "y", "z", "qw", "qx", "qy", "qz", "opening")
-        for name, value in zip(names, a, strict=True):
-            if not math.isfinite(value):
-                raise InvalidActionError(f"grasp field {name!r} is not finite: {value}")
-        norm = float(np.linalg.norm(a[3:7]))
+        a = _as_numbers(action, POSE_FIELDS, "pose")
+        # Scaled before squaring: components ~1e155 would overflow the norm to inf (q -> NaN).
+        scale = float(np.max(np.abs(a[3:7])))
+        norm = scale * float(np.linalg.norm(a[3:7] / scale)) if scale > 0 else 0.0
         if norm < 1e-6:
-            raise InvalidActionError("grasp field 'quaternion' has zero norm")
+            raise InvalidActionError(
+                f"grasp field 'quaternion' has (near) zero norm {norm:g}; it must be >= 1e-06"
+            )
         if a[7] <= 0:
             raise InvalidActionError(f"grasp field 'opening' must be > 0, got {a[7]}")
-        q = a[3:7] / norm
+        q = (a[3:7] / scale) / (norm / scale)
         return cls(tuple(a[:3]), tuple(q), float(a[7]))  # type: ignore[arg-type]
 
     def to_action(self) -> np.ndarray:

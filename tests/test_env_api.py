@@ -14,9 +14,18 @@ from policies.oracle_policy import OraclePolicy
 
 
 @pytest.mark.parametrize("env_id", lgrasp_env.ENV_IDS)
-def test_check_env_passes(env_id):
-    env = gym.make(env_id, report_timings=False)
+def test_check_env_passes_with_default_kwargs(env_id):
+    env = gym.make(env_id)
     check_env(env.unwrapped, skip_render_check=True)
+    env.close()
+
+
+def test_report_timings_adds_wall_clock_timings():
+    env = gym.make("LangGrasp-Single-v0", report_timings=True)
+    _, info = env.reset(seed=0)
+    assert info["timings"]["reset"] > 0 and info["timings"]["render"] > 0
+    _, _, _, _, step = env.step(np.array([112, 112, 0.0, 40, 15], dtype=np.float32))
+    assert step["timings"]["step"] > 0 and step["timings"]["total"] >= step["timings"]["step"]
     env.close()
 
 

@@ -12,6 +12,7 @@ from gymnasium import spaces
 
 from lgrasp_env.camera_model import CameraModel
 from lgrasp_env.control.executor_config import ExecutorConfig
+from lgrasp_env.envs import env_arguments as env_args
 from lgrasp_env.envs import episode_builder as episodes
 from lgrasp_env.envs import episode_info
 from lgrasp_env.envs.grasp_action import (
@@ -27,10 +28,15 @@ from lgrasp_env.envs.randomization import (
     RandomizationConfig,
     apply_randomization,
 )
-from lgrasp_env.exceptions import SceneError, UnknownNameError
+from lgrasp_env.exceptions import EnvArgumentError, SceneError, UnknownNameError
 from lgrasp_env.grasp_candidates import MIN_SIDE_GAP, GraspCandidate, scene_candidates
 from lgrasp_env.objects.object_model import without_grasps_wider_than
-from lgrasp_env.objects.object_set import ObjectSet, load_object_set
+from lgrasp_env.objects.object_set import (
+    ObjectSet,
+    load_object_set,
+    object_set_factory,
+    object_set_names,
+)
 from lgrasp_env.robots import robotiq_2f85_constants as f85
 from lgrasp_env.scene.arena import CAMERA_NAME
 from lgrasp_env.scene.arena_config import ArenaConfig
@@ -57,7 +63,7 @@ class LangGraspEnv(gym.Env):
         num_objects: tuple[int, int] = (4, 8),
         max_attempts: int = 1,
         executor: ExecutorConfig | None = None,
-        report_timings: bool = True,
+        report_timings: bool = False,
     ):
         if render_mode not in (None, *self.metadata["render_modes"]):
             raise UnknownNameError("render_mode", str(render_mode), self.metadata["render_modes"])
@@ -66,17 +72,27 @@ class LangGraspEnv(gym.Env):
         self.scene_kind = scene_kind
         self.render_mode = render_mode
         self.action_mode = action_mode
-        self.max_attempts = int(max_attempts)
-        self.num_objects = (1, 1) if scene_kind == "single" else tuple(num_objects)
-        height, width = (image_size, image_size) if isinstance(image_size, int) else image_size
+        # Every argument checked before anything is built (errors name it and its range).
+        self.max_attempts = env_args.max_attempts_arg(max_attempts)
+        counts = env_args.num_objects_arg(num_objects)
+        self.num_objects = (1, 1) if scene_kind == "single" else counts
+        height, width = env_args.image_size_arg(image_size)
         self.arena = ArenaConfig(image_size=(height, width))
-        if isinstance(randomize, bool):
-            randomize = RandomizationConfig.all_on() if randomize else RandomizationConfig()
-        self.randomization = randomize
-        self.executor_config = executor or ExecutorConfig()
-        # Wall-clock timings make ``info`` differ between identical runs; everything else in
-        # it is a pure function of the seed and the action.
-        self.report_timings = report_timings
+        self.randomization = env_args.randomize_arg(randomize)
+        self.executor_config = env_args.executor_arg(executor)
+        # Wall-clock timings make ``info`` differ between identical runs (and fail Gymnasium's
+        # determinism check), so they are opt-in; everything else in ``info`` is a pure
+        # function of the seed and the action.
+        self.report_timings = env_args.report_timings_arg(report_timings)
+        if not isinstance(object_set, ObjectSet | str):
+            raise EnvArgumentError(
+                f"object_set must be a set name ({', '.join(object_set_names())}) or an "
+                f"ObjectSet, got {object_set!r}"
+            )
+        if object_root is not None:
+            if isinstance(object_set, ObjectSet):
+                raise EnvArgumentError("object_root does not apply to a given ObjectSet")
+            env_args.check_object_root(object_set, object_set_factory(object_set))
 
         if isinstance(object_set, ObjectSet):
             self.object_set = object_set

@@ -58,8 +58,10 @@ class SingleObjectEnv(LangGraspEnv):
     returns the frames of the last executed motion: with ``gymnasium.wrappers.RecordVideo``
     call ``env.render()`` after ``step`` to add them to the video), ``action_mode``,
     ``randomize`` (bool or ``RandomizationConfig``), ``max_attempts``, ``executor``
-    (``ExecutorConfig``), ``report_timings`` (wall-clock timings in ``info``; turn off for
-    bit-identical ``info`` between runs, as Gymnasium's ``check_env`` requires).
+    (``ExecutorConfig``), ``report_timings`` (wall-clock timings in ``info["timings"]``; off
+    by default so that ``info`` is bit-identical between runs, as Gymnasium's ``check_env``
+    requires; the benchmark runner turns them on). Arguments are checked at construction:
+    a bad one raises ``EnvArgumentError`` naming it and its valid range.
 
     ## Version History
     * v0: initial release.

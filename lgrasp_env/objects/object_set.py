@@ -64,6 +64,14 @@ def object_set_names() -> tuple[str, ...]:
     return tuple(sorted(_FACTORIES))
 
 
+def object_set_factory(name: str) -> Callable[..., ObjectSet]:
+    """The function ``load_object_set(name, **kwargs)`` calls (to check which kwargs it takes)."""
+    _register_builtin_sets()
+    if name not in _FACTORIES:
+        raise UnknownNameError("object set", name, _FACTORIES)
+    return _FACTORIES[name]
+
+
 def _register_builtin_sets() -> None:
     # Deferred so that importing lgrasp_env does not pull in trimesh/coacd.
     if "primitives" not in _FACTORIES:

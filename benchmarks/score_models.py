@@ -94,6 +94,7 @@ def score_split(policy, data: Path, split: str, cfg: ScoreConfig) -> dict[str, f
 def score(cfg: ScoreConfig) -> list[dict]:
     import torch
 
+    from policies.checkpoint_file import read_checkpoint
     from policies.learned_policy import LearnedGraspPolicy
     from policies.text_encoders import build_text_encoder
 
@@ -103,7 +104,7 @@ def score(cfg: ScoreConfig) -> list[dict]:
     results = []
     for model in cfg.models:
         path = _checkpoint(model)
-        ckpt = torch.load(path, map_location="cpu", weights_only=False)
+        ckpt = read_checkpoint(path)
         key = (ckpt["text_encoder"], ckpt.get("text_encoder_path"))
         if key not in encoders:
             encoders[key] = build_text_encoder(*key, cfg.device)

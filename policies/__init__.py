@@ -64,7 +64,8 @@ def load(name: str, **kwargs: Any) -> Policy:
 
     Raises ``UnknownNameError`` (listing the valid names) for an unknown name and
     ``AssetError`` naming the missing file and the train command when a learned policy's
-    checkpoint is absent.
+    checkpoint is absent, and naming the file when it is unreadable or does not match the
+    sha256 of its card (``NAME.json``).
     """
     entry = _entry(name)
     if entry.checkpoint is None:
@@ -78,6 +79,10 @@ def load(name: str, **kwargs: Any) -> Policy:
             f"--run runs/train-{name} --name {name}`, or load "
             "another checkpoint with policies.learned_policy.LearnedGraspPolicy.from_checkpoint."
         )
+    from policies.checkpoint_file import card_sha256
+
+    # A committed checkpoint loads only if it is the file its card describes.
+    kwargs.setdefault("sha256", card_sha256(path))
     return _import_attr(entry.target).from_checkpoint(path, **kwargs)
 
 

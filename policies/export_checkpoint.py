@@ -105,33 +105,42 @@ def export(cfg: ExportConfig) -> Path:
     if size_mb > cfg.max_mb:
         tmp.unlink()
         raise ValueError(f"{cfg.name}: {size_mb:.1f} MB, over the {cfg.max_mb} MB limit")
+    try:
+        card: dict[str, Any] = {
+            "policy": cfg.name,
+            "file": target.name,
+            "size_mb": round(size_mb, 2),
+            # policies.load refuses the file unless it hashes to this.
+            "sha256": hashlib.sha256(tmp.read_bytes()).hexdigest(),
+            "train_command": train_command(ckpt["train_config"]),
+            # Every stage, oldest first, when the run started from another's weights.
+            "train_commands": [
+                train_command(c) for c in [*ckpt.get("init_chain", []), ckpt["train_config"]]
+            ],
+            "train_config": ckpt["train_config"],
+            "data": dataset_fingerprint(Path(ckpt["train_config"]["data"])),
+            "epoch": ckpt["epoch"],
+            "validation": ckpt["metrics"],
+            "parameters": sum(
+                v.numel()
+                for k, v in ckpt["state_dict"].items()
+                if not k.endswith(("running_mean", "running_var", "num_batches_tracked"))
+            ),
+        }
+        if cfg.scores is not None:
+            rows = [r for r in json.loads(cfg.scores.read_text()) if r["model"] == cfg.name]
+            if not rows:
+                raise ValueError(f"{cfg.scores} has no row for {cfg.name!r}")
+            card["test_metric"] = {**rows[-1], "checkpoint": target.name}
+    except BaseException:
+        tmp.unlink(missing_ok=True)  # no half-exported file left beside the committed ones
+        raise
+    # File and card replaced back to back, each atomically: a loader sees a matching pair or
+    # a clear sha256 mismatch, never a torn file.
+    card_tmp = out_dir / f"{cfg.name}.json.tmp"
+    card_tmp.write_text(json.dumps(card, indent=2) + "\n")
     tmp.replace(target)
-    card: dict[str, Any] = {
-        "policy": cfg.name,
-        "file": target.name,
-        "size_mb": round(size_mb, 2),
-        "sha256": hashlib.sha256(target.read_bytes()).hexdigest(),
-        "train_command": train_command(ckpt["train_config"]),
-        # Every stage, oldest first, when the run started from another's weights.
-        "train_commands": [
-            train_command(c) for c in [*ckpt.get("init_chain", []), ckpt["train_config"]]
-        ],
-        "train_config": ckpt["train_config"],
-        "data": dataset_fingerprint(Path(ckpt["train_config"]["data"])),
-        "epoch": ckpt["epoch"],
-        "validation": ckpt["metrics"],
-        "parameters": sum(
-            v.numel()
-            for k, v in ckpt["state_dict"].items()
-            if not k.endswith(("running_mean", "running_var", "num_batches_tracked"))
-        ),
-    }
-    if cfg.scores is not None:
-        rows = [r for r in json.loads(cfg.scores.read_text()) if r["model"] == cfg.name]
-        if not rows:
-            raise ValueError(f"{cfg.scores} has no row for {cfg.name!r}")
-        card["test_metric"] = {**rows[-1], "checkpoint": target.name}
-    (out_dir / f"{cfg.name}.json").write_text(json.dumps(card, indent=2) + "\n")
+    card_tmp.replace(out_dir / f"{cfg.name}.json")
     return target
 
 

@@ -55,19 +55,19 @@ class LearnedGraspPolicy:
         device: str = "cpu",
         text_encoder: Any = None,
         threads: int | None = 1,
+        sha256: str | None = None,
     ) -> LearnedGraspPolicy:
         """Load a checkpoint written by ``policies.train``; ``text_encoder`` overrides the
         encoder named in it (e.g. to share one instance between policies); ``threads`` as in
-        the constructor."""
-        import torch
-
+        the constructor; ``sha256``: the file must have this hash (a committed checkpoint's
+        card). Loaded with ``weights_only=True``; a broken file raises ``AssetError`` naming
+        it."""
+        from policies.checkpoint_file import read_checkpoint
         from policies.models import build_model
         from policies.text_encoders import build_text_encoder
 
         path = Path(path)
-        if not path.is_file():
-            raise AssetError(f"grasp-model checkpoint not found: {path}")
-        ckpt = torch.load(path, map_location="cpu", weights_only=False)
+        ckpt = read_checkpoint(path, sha256)
         for key in ("model", "config", "state_dict", "text_encoder"):
             if key not in ckpt:
                 raise AssetError(f"{path} is not a policies.train checkpoint: no {key!r} entry")

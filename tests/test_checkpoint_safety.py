@@ -78,7 +78,9 @@ def test_crafted_pickle_is_refused_without_running_code(tmp_path: Path) -> None:
     marker = tmp_path / "marker.txt"
     path = tmp_path / "crafted.pt"
     torch.save({"model": "grconvnet", "payload": _RunsCode(marker)}, path)
-    with pytest.raises(AssetError, match=rf"checkpoint {path} holds objects other than tensors.*refused"):
+    with pytest.raises(
+        AssetError, match=rf"checkpoint {path} holds objects other than tensors.*refused"
+    ):
         LearnedGraspPolicy.from_checkpoint(path)
     assert not marker.exists()
 

@@ -27,6 +27,10 @@ POLICY_CRASH = "policy_crash"
 POLICY_TIMEOUT = "policy_timeout"  # the policy did not answer within --policy-timeout
 INVALID_GRASP = "invalid_grasp"
 ENV_ERROR = "env_error"  # the env itself raised: a bug to report, recorded instead of a crash
+# The policy server did not answer in time: an outage, not the policy's result.
+POLICY_UNAVAILABLE = "policy_unavailable"
+# Outcomes that say nothing about the policy: a resumed run runs these episodes again.
+RETRIED_ON_RESUME = (ENV_ERROR, POLICY_UNAVAILABLE)
 # Phases an episode reports to a supervisor: the policy's turn (timed) and the env's.
 PolicyPhaseHook = Callable[[str, dict[str, Any]], None]
 
@@ -149,8 +153,13 @@ class EpisodeRunner:
             timings["policy_s"] = time.perf_counter() - t0
             # Inside the try: an action that is not numeric at all is the policy's bug too.
             record["action"] = to_jsonable(np.asarray(action, dtype=np.float64).reshape(-1))
-        except Exception:  # noqa: BLE001  (a policy bug is that policy's result)
-            return self._failed(record, POLICY_ERROR, traceback.format_exc(), timings, start)
+        except Exception as error:  # noqa: BLE001  (a policy bug is that policy's result)
+            from benchmarks.policy_server import PolicyUnavailableError
+
+            reason = POLICY_UNAVAILABLE if isinstance(error, PolicyUnavailableError) else None
+            return self._failed(
+                record, reason or POLICY_ERROR, traceback.format_exc(), timings, start
+            )
         except (SystemExit, GeneratorExit):  # the policy tried to end the run: contain it
             self._policies.pop(task.policy, None)
             return self._failed(record, POLICY_CRASH, traceback.format_exc(), timings, start)

@@ -17,6 +17,7 @@ from collections.abc import Iterable, Iterator
 from pathlib import Path
 from typing import Any
 
+from benchmarks.episode_runner import RETRIED_ON_RESUME
 from benchmarks.output_lock import OutputInUseError, OutputLock  # noqa: F401  (re-exported)
 from lgrasp_env.exceptions import LGraspError
 
@@ -40,8 +41,15 @@ def record_key(record: dict[str, Any]) -> EpisodeKey:
     )
 
 
+def is_retried(record: dict[str, Any]) -> bool:
+    """Whether a resumed run runs this episode again (an outage or env failure, not a result)."""
+    return record.get("failure_reason") in RETRIED_ON_RESUME
+
+
 class ResultsStore:
-    """Append-only episode records keyed by ``record_key``; first record of a key wins."""
+    """Append-only episode records keyed by ``record_key``; the first record of a key wins,
+    unless it is one a resume retries (``env_error``, ``policy_unavailable``): a later record
+    then replaces it, and until one does, the key counts as not done."""
 
     def __init__(self, out_dir: str | os.PathLike[str]):
         self.out_dir = Path(out_dir)
@@ -80,7 +88,9 @@ class ResultsStore:
                     )
                 self.dropped_partial_line = True
                 break
-            self._records.setdefault(record_key(record), record)
+            key = record_key(record)
+            if key not in self._records or is_retried(self._records[key]):
+                self._records[key] = record
             good_end += len(raw) + 1
         if good_end != len(data):
             # Cut the torn tail so the next append starts on a fresh line.
@@ -90,7 +100,8 @@ class ResultsStore:
                 os.fsync(f.fileno())
 
     def __contains__(self, key: EpisodeKey) -> bool:
-        return key in self._records
+        """Done: a record exists and is not one a resume retries."""
+        return key in self._records and not is_retried(self._records[key])
 
     def __len__(self) -> int:
         return len(self._records)
@@ -100,13 +111,13 @@ class ResultsStore:
         return [self._records[k] for k in sorted(self._records)]
 
     def missing(self, keys: Iterable[EpisodeKey]) -> list[EpisodeKey]:
-        """The keys without a record, in the order given."""
-        return [k for k in keys if k not in self._records]
+        """The keys without a final record, in the order given."""
+        return [k for k in keys if k not in self]
 
     def append(self, record: dict[str, Any]) -> bool:
-        """Write one record durably; returns False (writing nothing) for a known key."""
+        """Write one record durably; returns False (writing nothing) for a done key."""
         key = record_key(record)
-        if key in self._records:
+        if key in self:
             return False
         line = json.dumps(record, sort_keys=True, allow_nan=True, separators=(",", ":"))
         self._file.write(line + "\n")

@@ -73,6 +73,8 @@ class AssetCache:
             model, stats = build(tmp)
             record = {"model": model_to_dict(model, tmp), "stats": stats}
             (tmp / MODEL_FILE).write_text(json.dumps(record, indent=1))
+            # mkdtemp makes the folder 0700; a finished entry is readable like any file.
+            os.chmod(tmp, 0o755)
             final = self.entry(object_id, key)
             if final.exists():  # a forced rebuild replaces the old entry
                 shutil.rmtree(final)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import sys
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -27,6 +28,9 @@ class Args:
     """Delete superseded cache entries (older inputs or parameters) of the built objects."""
     only: tuple[str, ...] = ()
     """Build only these object ids."""
+    strict: bool = False
+    """Stop at the first object that fails to build (default: report it, build the rest,
+    exit with status 1)."""
     build: BuildConfig = field(default_factory=BuildConfig)
     """Pipeline parameters."""
 
@@ -38,8 +42,20 @@ def main(args: Args) -> None:
     cache = AssetCache(args.cache_dir)
     start = time.perf_counter()
     rows = []
+    failed: dict[str, str] = {}
+
+    def report_failure(folder: Path, error: Exception) -> None:
+        failed[folder.name] = f"{type(error).__name__}: {error}"
+        print(f"{folder.name:28s} FAILED: {failed[folder.name]}", file=sys.stderr, flush=True)
+
     for model, report in build_objects(
-        folders, args.build, cache, args.rebuild, args.workers, progress=True
+        folders,
+        args.build,
+        cache,
+        args.rebuild,
+        args.workers,
+        progress=True,
+        on_error=None if args.strict else report_failure,
     ):
         rows.append(report)
         print(
@@ -58,8 +74,16 @@ def main(args: Args) -> None:
     )
     if args.prune:
         for folder in folders:
+            if folder.name in failed:
+                continue  # keep its last good entry
             for path in cache.prune(folder.name, cache_key(folder, args.build)):
                 print(f"removed superseded {path.name}")
+    if failed:
+        print(
+            f"{len(failed)} object(s) failed to build: {', '.join(sorted(failed))}",
+            file=sys.stderr,
+        )
+        raise SystemExit(1)
 
 
 if __name__ == "__main__":

@@ -92,7 +92,22 @@ def load_textured_mesh(files: MeshFiles) -> trimesh.Trimesh:
     if uv is None or len(uv) != len(mesh.vertices):
         raise AssetError(f"{files.mesh}: has no texture coordinates (vt) for {files.texture.name}")
     check_extent(mesh, files.mesh)
+    check_texture(files.texture)
     return mesh
+
+
+def check_texture(texture: Path) -> None:
+    """Decode the PNG the way the scene will (MuJoCo), so a broken one is named here and not
+    later as the temporary copy inside a half-built cache entry."""
+    import mujoco
+
+    spec = mujoco.MjSpec()
+    spec.add_texture(name="texture", type=mujoco.mjtTexture.mjTEXTURE_2D, file=str(texture))
+    try:
+        spec.compile()
+    except ValueError as error:
+        reason = str(error).splitlines()[0].removeprefix("Error: ")
+        raise AssetError(f"{texture}: texture is not a PNG MuJoCo can decode ({reason})") from None
 
 
 def check_extent(mesh: trimesh.Trimesh, path: Path) -> None:

@@ -4,7 +4,8 @@ from __future__ import annotations
 
 import multiprocessing
 import os
-from collections.abc import Iterator, Sequence
+import warnings
+from collections.abc import Callable, Iterator, Sequence
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from pathlib import Path
 
@@ -16,6 +17,13 @@ from lgrasp_env.objects.scanned.mesh_loading import MESH_FILE
 from lgrasp_env.objects.scanned.object_builder import BuildConfig, BuildReport, build_object
 from lgrasp_env.objects.scanned.object_split import load_seen_ids
 from lgrasp_env.paths import objects_root
+
+STRICT_ENV = "LGRASP_STRICT_OBJECTS"
+
+
+class BadObjectWarning(UserWarning):
+    """A scanned object failed to build and was left out of the set."""
+
 
 FETCH_HINT = (
     "get objects with `python -m lgrasp_env.objects.scanned.fetch --ids 003_cracker_box "
@@ -56,8 +64,12 @@ def build_objects(
     rebuild: bool = False,
     workers: int | None = None,
     progress: bool = True,
+    on_error: Callable[[Path, Exception], None] | None = None,
 ) -> Iterator[tuple[ObjectModel, BuildReport]]:
-    """Yield ``(model, report)`` per folder as each finishes; cache hits come first."""
+    """Yield ``(model, report)`` per folder as each finishes; cache hits come first.
+
+    A folder that fails to build raises, unless ``on_error(folder, error)`` is given: then
+    it is called and that folder skipped, and the others still build."""
     config = config or BuildConfig()
     cache = cache or AssetCache()
     pending = []
@@ -77,16 +89,30 @@ def build_objects(
     try:
         if workers <= 1:
             for job in jobs:
-                yield _build_one(job)
+                try:
+                    built = _build_one(job)
+                except Exception as error:
+                    if on_error is None:
+                        raise
+                    on_error(job[0], error)
+                else:
+                    yield built
                 bar.update()
         else:
             # spawn, never fork: the caller may already run threads (tqdm's monitor, torch's
             # pool), and forked children deadlock inside coacd's native threaded code.
             context = multiprocessing.get_context("spawn")
             with ProcessPoolExecutor(max_workers=workers, mp_context=context) as pool:
-                futures = [pool.submit(_build_one, job) for job in jobs]
+                futures = {pool.submit(_build_one, job): job[0] for job in jobs}
                 for future in as_completed(futures):
-                    yield future.result()
+                    try:
+                        built = future.result()
+                    except Exception as error:
+                        if on_error is None:
+                            raise
+                        on_error(futures[future], error)
+                    else:
+                        yield built
                     bar.update()
     finally:
         bar.close()
@@ -107,13 +133,35 @@ def make_scanned_set(
     workers: int | None = None,
     progress: bool = True,
     config: BuildConfig | None = None,
+    strict: bool | None = None,
 ) -> ObjectSet:
-    """The ``scanned`` set: all objects under the root, ordered by id, with the seen split."""
+    """The ``scanned`` set: all objects under the root, ordered by id, with the seen split.
+
+    An object that fails to build is skipped with a warning naming it and why, so one bad
+    scan does not make the set unusable; ``strict`` (default: ``$LGRASP_STRICT_OBJECTS`` is
+    1) raises instead."""
+    if strict is None:
+        strict = os.environ.get(STRICT_ENV, "") == "1"
     folders = object_folders(resolve_root(root))
     cache = AssetCache(Path(cache_dir) if cache_dir is not None else None)
+    failed: dict[str, str] = {}
+
+    def skip(folder: Path, error: Exception) -> None:
+        failed[folder.name] = f"{type(error).__name__}: {error}"
+        warnings.warn(
+            f"skipping scanned object {folder.name} ({folder}): {failed[folder.name]} "
+            f"(set {STRICT_ENV}=1 to make this an error)",
+            BadObjectWarning,
+            stacklevel=3,
+        )
+
     built = {
         model.id: model
-        for model, _ in build_objects(folders, config, cache, rebuild, workers, progress)
+        for model, _ in build_objects(
+            folders, config, cache, rebuild, workers, progress, None if strict else skip
+        )
     }
-    objects = tuple(built[folder.name] for folder in folders)
+    if not built:
+        raise AssetError(f"no scanned object under {folders[0].parent} could be built: {failed}")
+    objects = tuple(built[folder.name] for folder in folders if folder.name in built)
     return ObjectSet(name="scanned", objects=objects, seen_ids=load_seen_ids(split_file))

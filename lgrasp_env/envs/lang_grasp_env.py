@@ -30,6 +30,7 @@ from lgrasp_env.envs.randomization import (
 )
 from lgrasp_env.exceptions import EnvArgumentError, SceneError, UnknownNameError
 from lgrasp_env.grasp_candidates import MIN_SIDE_GAP, GraspCandidate, scene_candidates
+from lgrasp_env.mujoco_warnings import route_mujoco_warnings
 from lgrasp_env.objects.object_model import without_grasps_wider_than
 from lgrasp_env.objects.object_set import (
     ObjectSet,
@@ -65,6 +66,7 @@ class LangGraspEnv(gym.Env):
         executor: ExecutorConfig | None = None,
         report_timings: bool = False,
     ):
+        route_mujoco_warnings()  # not into ./MUJOCO_LOG.TXT and stdout
         if render_mode not in (None, *self.metadata["render_modes"]):
             raise UnknownNameError("render_mode", str(render_mode), self.metadata["render_modes"])
         if action_mode not in ACTION_MODES:

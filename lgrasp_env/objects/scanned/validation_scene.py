@@ -41,6 +41,10 @@ def build_scene_spec(obj: ObjectModel, with_gripper: bool) -> mujoco.MjSpec:
     """Table plane at z = 0, ``obj`` on a free joint (body ``object``), mocap gripper."""
     import mujoco
 
+    from lgrasp_env.mujoco_warnings import route_mujoco_warnings
+
+    route_mujoco_warnings()  # not into ./MUJOCO_LOG.TXT and stdout
+
     spec = mujoco.MjSpec()
     spec.option.timestep = TIMESTEP
     # The 2F-85 model is tuned for elliptic cones and a high impratio (as in the env).

@@ -12,7 +12,8 @@ from __future__ import annotations
 from collections.abc import Sequence
 from typing import Any
 
-from benchmarks.episode_runner import EpisodeRunner, EpisodeTask
+from benchmarks.episode_runner import EpisodeTask
+from benchmarks.supervised_runner import DEFAULT_POLICY_TIMEOUT_S, SupervisedRunner
 
 IGNORED_FIELDS = ("timings",)
 
@@ -36,11 +37,13 @@ def replay(
     tasks: Sequence[EpisodeTask],
     records: dict[tuple[str, str, str, str, int], dict[str, Any]],
     policy_specs: dict[str, str] | None = None,
+    policy_timeout: float | None = DEFAULT_POLICY_TIMEOUT_S,
 ) -> list[dict[str, Any]]:
-    """Run each task in a brand-new runner (fresh env and policy) and compare to its record."""
+    """Run each task in a brand-new supervised worker (fresh process, env and policy, and a
+    policy that hangs or crashes cannot take the run with it) and compare to its record."""
     results = []
     for task in tasks:
-        runner = EpisodeRunner(policy_specs=policy_specs)
+        runner = SupervisedRunner(policy_specs=policy_specs, policy_timeout=policy_timeout)
         try:
             fresh = runner.run(task)
         finally:

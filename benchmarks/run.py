@@ -207,7 +207,7 @@ def run(config: RunConfig) -> Path:
     wanted = {t.key for t in tasks}
     records = [r for r in store.records() if _key(r) in wanted]
     by_key = {_key(r): r for r in records}
-    verified = replay(pick_tasks(tasks, config.verify), by_key, specs)
+    verified = replay(pick_tasks(tasks, config.verify), by_key, specs, config.policy_timeout)
     header.update(
         wall_s=wall_s,
         episodes_run=len(todo),

@@ -49,8 +49,10 @@ def specs(tmp_path_factory: pytest.TempPathFactory) -> dict[str, str]:
 def test_bad_policies_cost_one_episode_each(specs: dict[str, str], tmp_path: Path, workers: int):
     out = tmp_path / f"workers{workers}"
     policies = ("oracle", specs["Sleeping"], specs["Exiting"], specs["Vanishing"])
+    # Serially, the replay check re-runs the sleeping and vanishing episodes too (1, 3, 5, 7).
+    verify = 4 if workers == 1 else 0
     run(RunConfig(policies=policies, envs=ENVS, episodes=2, seed=3, out=out, workers=workers,
-                  verify=0, quiet=True, policy_timeout=TIMEOUT_S))  # fmt: skip
+                  verify=verify, quiet=True, policy_timeout=TIMEOUT_S))  # fmt: skip
     records = list(read_records(out / "episodes.jsonl"))
     assert len(records) == 4 * 2  # nothing lost, nothing in flight dropped
     by_policy: dict[str, list[dict]] = {}
@@ -73,6 +75,8 @@ def test_bad_policies_cost_one_episode_each(specs: dict[str, str], tmp_path: Pat
     # Resume does not retry them: they are that policy's results.
     header = json.loads((out / "run.json").read_text())
     assert header["episodes_run"] == 8
+    replayed = header["reproducibility"]
+    assert len(replayed) == verify and all(r["identical"] for r in replayed), replayed
     run(RunConfig(policies=policies, envs=ENVS, episodes=2, seed=3, out=out, workers=workers,
                   verify=0, quiet=True, policy_timeout=TIMEOUT_S))  # fmt: skip
     assert json.loads((out / "run.json").read_text())["episodes_run"] == 0

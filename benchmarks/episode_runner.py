@@ -141,9 +141,10 @@ class EpisodeRunner:
         )
 
         try:
-            policy = self.policy(task.policy)
+            # The policy's turn includes loading it: its constructor is the policy's code too.
             if self.phase_hook is not None:
                 self.phase_hook("policy", record)
+            policy = self.policy(task.policy)
             seed_hook = getattr(policy, "seed_episode", None)
             if callable(seed_hook):
                 seed_hook(task.seed)

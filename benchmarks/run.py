@@ -65,8 +65,9 @@ class RunConfig:
     quiet: bool = False
     """No progress bar."""
     policy_timeout: float | None = DEFAULT_POLICY_TIMEOUT_S
-    """Seconds a policy may take for one episode (reset + act) before that episode is recorded
-    as policy_timeout and its worker restarted; None: no limit."""
+    """Seconds a policy may take for one episode (loading it in a fresh worker, reset, act)
+    before that episode is recorded as policy_timeout and its worker restarted; None: no
+    limit."""
 
 
 def resolve_policies(requested: tuple[str, ...]) -> tuple[list[str], dict[str, str]]:

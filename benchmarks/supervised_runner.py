@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import multiprocessing
 import os
+import signal
 import sys
 import time
 from collections.abc import Iterator, Sequence
@@ -40,7 +41,6 @@ def _die_with_parent() -> None:
     hung policy cannot outlive the run."""
     if sys.platform.startswith("linux"):
         import ctypes
-        import signal
 
         pr_set_pdeathsig = 1
         libc = ctypes.CDLL(None, use_errno=True)
@@ -51,6 +51,9 @@ def _worker_main(
     conn: Connection, env_kwargs: dict[str, Any], policy_specs: dict[str, str]
 ) -> None:
     _die_with_parent()
+    # Ctrl-C is the parent's to handle (it stops the run and then this worker); here it would
+    # only turn the episode in flight into a spurious crash record.
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
     limit_threads()
 
     def report_phase(phase: str, record: dict[str, Any]) -> None:
@@ -213,7 +216,7 @@ class SupervisedRunner:
         if self._conn is not None and self._process is not None and self._process.is_alive():
             try:
                 self._conn.send(None)
-                self._process.join(timeout=10)
+                self._process.join(timeout=5)  # an idle worker exits at once
             except OSError:
                 pass
         self._kill()

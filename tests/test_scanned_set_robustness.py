@@ -33,7 +33,9 @@ def cache_dir(tmp_path_factory: pytest.TempPathFactory) -> Path:
 
 def test_a_broken_object_is_skipped_with_a_warning_naming_it(root, cache_dir, monkeypatch):
     monkeypatch.delenv("LGRASP_STRICT_OBJECTS", raising=False)
-    with pytest.warns(BadObjectWarning, match=r"skipping scanned object broken_box .*textured\.obj"):
+    with pytest.warns(
+        BadObjectWarning, match=r"skipping scanned object broken_box .*textured\.obj"
+    ):
         objects = make_scanned_set(root, cache_dir=cache_dir, workers=2, progress=False,
                                    config=CONFIG)  # fmt: skip
     assert [o.id for o in objects.objects] == ["good_box"]

@@ -80,9 +80,21 @@ def report_timings_arg(value: Any) -> bool:
     return value
 
 
-def check_object_root(object_set: str, factory: Any) -> None:
-    """``object_root`` is only for sets read from files: their factory takes a ``root``."""
-    parameters = inspect.signature(factory).parameters
+def check_object_set(object_set: Any, object_root: Any) -> None:
+    """``object_set``: a registered name or an ``ObjectSet``; ``object_root`` only for sets
+    read from files (their factory takes a ``root``)."""
+    from lgrasp_env.objects.object_set import ObjectSet, object_set_factory, object_set_names
+
+    if not isinstance(object_set, ObjectSet | str):
+        raise EnvArgumentError(
+            f"object_set must be a set name ({', '.join(object_set_names())}) or an "
+            f"ObjectSet, got {object_set!r}"
+        )
+    if object_root is None:
+        return
+    if isinstance(object_set, ObjectSet):
+        raise EnvArgumentError("object_root does not apply to a given ObjectSet")
+    parameters = inspect.signature(object_set_factory(object_set)).parameters
     if "root" not in parameters and not any(
         p.kind is inspect.Parameter.VAR_KEYWORD for p in parameters.values()
     ):

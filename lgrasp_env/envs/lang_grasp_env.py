@@ -28,16 +28,11 @@ from lgrasp_env.envs.randomization import (
     RandomizationConfig,
     apply_randomization,
 )
-from lgrasp_env.exceptions import EnvArgumentError, SceneError, UnknownNameError
+from lgrasp_env.exceptions import SceneError, UnknownNameError
 from lgrasp_env.grasp_candidates import MIN_SIDE_GAP, GraspCandidate, scene_candidates
 from lgrasp_env.mujoco_warnings import route_mujoco_warnings
 from lgrasp_env.objects.object_model import without_grasps_wider_than
-from lgrasp_env.objects.object_set import (
-    ObjectSet,
-    load_object_set,
-    object_set_factory,
-    object_set_names,
-)
+from lgrasp_env.objects.object_set import ObjectSet, load_object_set
 from lgrasp_env.robots import robotiq_2f85_constants as f85
 from lgrasp_env.scene.arena import CAMERA_NAME
 from lgrasp_env.scene.arena_config import ArenaConfig
@@ -86,15 +81,7 @@ class LangGraspEnv(gym.Env):
         # determinism check), so they are opt-in; everything else in ``info`` is a pure
         # function of the seed and the action.
         self.report_timings = env_args.report_timings_arg(report_timings)
-        if not isinstance(object_set, ObjectSet | str):
-            raise EnvArgumentError(
-                f"object_set must be a set name ({', '.join(object_set_names())}) or an "
-                f"ObjectSet, got {object_set!r}"
-            )
-        if object_root is not None:
-            if isinstance(object_set, ObjectSet):
-                raise EnvArgumentError("object_root does not apply to a given ObjectSet")
-            env_args.check_object_root(object_set, object_set_factory(object_set))
+        env_args.check_object_set(object_set, object_root)
 
         if isinstance(object_set, ObjectSet):
             self.object_set = object_set

@@ -12,6 +12,7 @@ from __future__ import annotations
 import math
 import time
 import traceback
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
@@ -20,11 +21,21 @@ import numpy as np
 from lgrasp_env.exceptions import InvalidActionError
 
 POLICY_ERROR = "policy_error"
+# The policy ended its process or tried to (SystemExit, os._exit, a segfault): contained by
+# the runner or its supervisor, it costs that one episode.
+POLICY_CRASH = "policy_crash"
+POLICY_TIMEOUT = "policy_timeout"  # the policy did not answer within --policy-timeout
 INVALID_GRASP = "invalid_grasp"
 ENV_ERROR = "env_error"  # the env itself raised: a bug to report, recorded instead of a crash
 # The policy said it found no grasp it trusts (``last_decision["confident"]`` False) and its
 # best guess failed; the env's own verdict is kept in ``env_failure_reason``.
 LOW_CONFIDENCE = "low_confidence"
+# The policy server did not answer in time: an outage, not the policy's result.
+POLICY_UNAVAILABLE = "policy_unavailable"
+# Outcomes that say nothing about the policy: a resumed run runs these episodes again.
+RETRIED_ON_RESUME = (ENV_ERROR, POLICY_UNAVAILABLE)
+# Phases an episode reports to a supervisor: the policy's turn (timed) and the env's.
+PolicyPhaseHook = Callable[[str, dict[str, Any]], None]
 
 
 @dataclass(frozen=True, order=True)
@@ -66,9 +77,17 @@ class EpisodeRunner:
     """Runs ``EpisodeTask``s in this process, caching envs and policies."""
 
     def __init__(
-        self, env_kwargs: dict[str, Any] | None = None, policy_specs: dict[str, str] | None = None
+        self,
+        env_kwargs: dict[str, Any] | None = None,
+        policy_specs: dict[str, str] | None = None,
+        phase_hook: PolicyPhaseHook | None = None,
     ):
-        self.env_kwargs = dict(env_kwargs or {})
+        """``phase_hook(phase, record)`` is called with ``"policy"`` (and the record so far)
+        right before the policy's code runs and with ``"env"`` right after, so a supervisor in
+        another process can time the policy and say whose fault a dead worker was."""
+        # Timings are wall-clock and thus off by default in the env; the records keep them.
+        self.env_kwargs = {"report_timings": True, **(env_kwargs or {})}
+        self.phase_hook = phase_hook
         # label → spec to load (e.g. a file path made absolute, for workers in another cwd)
         self.policy_specs = dict(policy_specs or {})
         self._envs: dict[tuple[str, str, str], Any] = {}
@@ -125,6 +144,9 @@ class EpisodeRunner:
         )
 
         try:
+            # The policy's turn includes loading it: its constructor is the policy's code too.
+            if self.phase_hook is not None:
+                self.phase_hook("policy", record)
             policy = self.policy(task.policy)
             seed_hook = getattr(policy, "seed_episode", None)
             if callable(seed_hook):
@@ -138,8 +160,19 @@ class EpisodeRunner:
             decision = getattr(policy, "last_decision", None)
             if isinstance(decision, dict) and decision:
                 record["policy_info"] = to_jsonable(decision)
-        except Exception:  # noqa: BLE001  (a policy bug is that policy's result)
-            return self._failed(record, POLICY_ERROR, traceback.format_exc(), timings, start)
+        except Exception as error:  # noqa: BLE001  (a policy bug is that policy's result)
+            from benchmarks.policy_server import PolicyUnavailableError
+
+            reason = POLICY_UNAVAILABLE if isinstance(error, PolicyUnavailableError) else None
+            return self._failed(
+                record, reason or POLICY_ERROR, traceback.format_exc(), timings, start
+            )
+        except (SystemExit, GeneratorExit):  # the policy tried to end the run: contain it
+            self._policies.pop(task.policy, None)
+            return self._failed(record, POLICY_CRASH, traceback.format_exc(), timings, start)
+        finally:
+            if self.phase_hook is not None:
+                self.phase_hook("env", record)
 
         try:
             _, _, _, _, step_info = env.step(action)

@@ -4,7 +4,9 @@ Every record is flushed and fsync'ed as soon as its episode ends, so a run kille
 point (even ``kill -9``) loses at most the line being written. Reopening the store reads the
 finished episodes back, drops a truncated last line, and lets the runner skip what is done.
 ``finalize()`` rewrites the file in canonical key order, so an interrupted and resumed run
-leaves the same file as an uninterrupted one (timings aside).
+leaves the same file as an uninterrupted one (timings aside). An open store holds the folder's
+``OutputLock``: a second writer is refused (``OutputInUseError`` naming the holder) instead of
+the two rewriting each other's records away.
 """
 
 from __future__ import annotations
@@ -15,6 +17,8 @@ from collections.abc import Iterable, Iterator
 from pathlib import Path
 from typing import Any
 
+from benchmarks.episode_runner import RETRIED_ON_RESUME
+from benchmarks.output_lock import OutputInUseError, OutputLock  # noqa: F401  (re-exported)
 from lgrasp_env.exceptions import LGraspError
 
 EPISODES_FILE = "episodes.jsonl"
@@ -37,17 +41,29 @@ def record_key(record: dict[str, Any]) -> EpisodeKey:
     )
 
 
+def is_retried(record: dict[str, Any]) -> bool:
+    """Whether a resumed run runs this episode again (an outage or env failure, not a result)."""
+    return record.get("failure_reason") in RETRIED_ON_RESUME
+
+
 class ResultsStore:
-    """Append-only episode records keyed by ``record_key``; first record of a key wins."""
+    """Append-only episode records keyed by ``record_key``; the first record of a key wins,
+    unless it is one a resume retries (``env_error``, ``policy_unavailable``): a later record
+    then replaces it, and until one does, the key counts as not done."""
 
     def __init__(self, out_dir: str | os.PathLike[str]):
         self.out_dir = Path(out_dir)
         self.out_dir.mkdir(parents=True, exist_ok=True)
+        self.lock = OutputLock(self.out_dir)  # before reading: a live writer may be mid-line
         self.path = self.out_dir / EPISODES_FILE
         self._records: dict[EpisodeKey, dict[str, Any]] = {}
         self.dropped_partial_line = False
-        self._load()
-        self._file = self.path.open("a", encoding="utf-8")
+        try:
+            self._load()
+            self._file = self.path.open("a", encoding="utf-8")
+        except BaseException:
+            self.lock.release()
+            raise
 
     def _load(self) -> None:
         if not self.path.exists():
@@ -72,7 +88,9 @@ class ResultsStore:
                     )
                 self.dropped_partial_line = True
                 break
-            self._records.setdefault(record_key(record), record)
+            key = record_key(record)
+            if key not in self._records or is_retried(self._records[key]):
+                self._records[key] = record
             good_end += len(raw) + 1
         if good_end != len(data):
             # Cut the torn tail so the next append starts on a fresh line.
@@ -82,7 +100,8 @@ class ResultsStore:
                 os.fsync(f.fileno())
 
     def __contains__(self, key: EpisodeKey) -> bool:
-        return key in self._records
+        """Done: a record exists and is not one a resume retries."""
+        return key in self._records and not is_retried(self._records[key])
 
     def __len__(self) -> int:
         return len(self._records)
@@ -92,13 +111,13 @@ class ResultsStore:
         return [self._records[k] for k in sorted(self._records)]
 
     def missing(self, keys: Iterable[EpisodeKey]) -> list[EpisodeKey]:
-        """The keys without a record, in the order given."""
-        return [k for k in keys if k not in self._records]
+        """The keys without a final record, in the order given."""
+        return [k for k in keys if k not in self]
 
     def append(self, record: dict[str, Any]) -> bool:
-        """Write one record durably; returns False (writing nothing) for a known key."""
+        """Write one record durably; returns False (writing nothing) for a done key."""
         key = record_key(record)
-        if key in self._records:
+        if key in self:
             return False
         line = json.dumps(record, sort_keys=True, allow_nan=True, separators=(",", ":"))
         self._file.write(line + "\n")
@@ -121,6 +140,7 @@ class ResultsStore:
 
     def close(self) -> None:
         self._file.close()
+        self.lock.release()
 
     def __enter__(self) -> ResultsStore:
         return self

@@ -30,6 +30,7 @@ import tyro
 
 from benchmarks.episode_runner import EpisodeTask
 from benchmarks.parallel import Backend
+from benchmarks.supervised_runner import DEFAULT_POLICY_TIMEOUT_S
 from lgrasp_env.cli_errors import TRACEBACK_VAR, ConfigError, exit_on_config_error
 from lgrasp_env.exceptions import LGraspError, UnknownNameError
 
@@ -79,6 +80,10 @@ class RunConfig:
     match their records (evidence of no dependence on episode history; 0: skip)."""
     quiet: bool = False
     """No plan and no progress bar."""
+    policy_timeout: float | None = DEFAULT_POLICY_TIMEOUT_S
+    """Seconds a policy may take for one episode (loading it in a fresh worker, reset, act)
+    before that episode is recorded as policy_timeout and its worker restarted; None: no
+    limit."""
 
 
 @dataclass(frozen=True)
@@ -248,6 +253,7 @@ def execute(plan: RunPlan) -> Path:
             config.backend,
             ray_address=config.ray_address,
             policy_specs=specs,
+            policy_timeout=config.policy_timeout,
         ):
             store.append(record)
             progress.update(1)
@@ -263,7 +269,7 @@ def execute(plan: RunPlan) -> Path:
     checks = pick_tasks(tasks, config.verify)
     if checks and not config.quiet:
         print(f"re-running {len(checks)} episodes in fresh envs to check them", file=sys.stderr)
-    verified = replay(checks, by_key, specs)
+    verified = replay(checks, by_key, specs, config.policy_timeout)
 
     title = (
         f"LangGrasp benchmark: {config.object_set}/{config.object_split} objects, "

@@ -60,12 +60,14 @@ class SingleObjectEnv(LangGraspEnv):
     timed in ``info["timings"]["render"]``, and ``render()`` returns those frames: with
     ``gymnasium.wrappers.RecordVideo`` call ``env.render()`` after ``step``), ``action_mode``,
     ``randomize`` (bool or ``RandomizationConfig``), ``max_attempts``, ``executor``
-    (``ExecutorConfig``), ``report_timings`` (wall-clock timings in ``info``; turn off for
-    bit-identical ``info`` between runs, as Gymnasium's ``check_env`` requires),
-    ``layout`` ("sparse", the default: objects' bounding discs kept apart, at rest when every
-    velocity component is below 2 mm/s | "packed": their convex table footprints kept apart,
-    at rest when every point moves slower than 2 mm/s; denser clutter, 2-3x faster resets on
-    scanned objects; used for training data).
+    (``ExecutorConfig``), ``report_timings`` (wall-clock timings in ``info["timings"]``; off
+    by default so that ``info`` is bit-identical between runs, as Gymnasium's ``check_env``
+    requires; the benchmark runner turns them on), ``layout`` ("sparse", the default:
+    objects' bounding discs kept apart, at rest when every velocity component is below
+    2 mm/s | "packed": their convex table footprints kept apart, at rest when every point
+    moves slower than 2 mm/s; denser clutter, 2-3x faster resets on scanned objects; used for
+    training data). Arguments are checked at construction: a bad one raises
+    ``EnvArgumentError`` naming it and its valid range.
 
     ## Version History
     * v0: initial release.

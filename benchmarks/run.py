@@ -108,7 +108,7 @@ def resolve_policies(
     from benchmarks.policy_loading import load_policy
 
     explicit = bool(requested)
-    names = list(requested) if explicit else list(policies.available_policies())
+    names = list(requested) if explicit else list(policies.default_policies())
     kept, skipped, privileged = [], {}, []
     for name in names:
         try:

@@ -26,6 +26,7 @@ class PolicyEntry:
     target: str
     checkpoint: str | None = None  # file name under policies/checkpoints/
     description: str = ""
+    default: bool = True  # part of a benchmark run that names no policies
 
 
 _REGISTRY: dict[str, PolicyEntry] = {
@@ -46,11 +47,25 @@ _REGISTRY: dict[str, PolicyEntry] = {
     ),
     "ggcnn": PolicyEntry("policies.learned_policy:LearnedGraspPolicy", "ggcnn.pt", "GG-CNN + text"),
 }
+# The same four architectures trained on the primitives dataset only (the checkpoints before
+# household training): for comparisons, not in the default benchmark run.
+for _name in ("graspmamba", "graspmamba-nofusion", "grconvnet", "ggcnn"):
+    _REGISTRY[f"{_name}-primitives"] = PolicyEntry(
+        "policies.learned_policy:LearnedGraspPolicy",
+        f"{_name}-primitives.pt",
+        f"{_REGISTRY[_name].description or _name}, trained on primitives only",
+        default=False,
+    )
 
 
 def available_policies() -> tuple[str, ...]:
     """Registered policy names, in registry order (reference policies first)."""
     return tuple(_REGISTRY)
+
+
+def default_policies() -> tuple[str, ...]:
+    """The registered policies a benchmark run takes when it names none."""
+    return tuple(name for name, entry in _REGISTRY.items() if entry.default)
 
 
 def checkpoint_path(name: str) -> Path | None:
@@ -87,7 +102,8 @@ def load(name: str, **kwargs: Any) -> Policy:
 
 
 def _train_model(name: str) -> str:
-    return name  # registry names are policies.train's --model choices
+    # Registry names are policies.train's --model choices, some with a training-data suffix.
+    return name.removesuffix("-primitives")
 
 
 def _entry(name: str) -> PolicyEntry:
@@ -102,4 +118,11 @@ def _import_attr(target: str) -> Any:
     return getattr(module, attr)
 
 
-__all__ = ["CHECKPOINT_DIR", "Policy", "available_policies", "checkpoint_path", "load"]
+__all__ = [
+    "CHECKPOINT_DIR",
+    "Policy",
+    "available_policies",
+    "checkpoint_path",
+    "default_policies",
+    "load",
+]

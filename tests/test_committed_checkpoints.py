@@ -10,7 +10,10 @@ import pytest
 
 import policies
 
-LEARNED = ("graspmamba", "graspmamba-nofusion", "grconvnet", "ggcnn")
+ARCHITECTURES = ("graspmamba", "graspmamba-nofusion", "grconvnet", "ggcnn")
+# The household-trained checkpoints under the architecture's name, and the primitives-only
+# ones kept beside them.
+LEARNED = ARCHITECTURES + tuple(f"{a}-primitives" for a in ARCHITECTURES)
 
 
 @pytest.fixture(scope="module")
@@ -27,17 +30,19 @@ def test_checkpoint_loads_matches_its_card_and_acts(name, encoder):
     assert path.stat().st_size <= 20 * 2**20
     card = json.loads(path.with_suffix(".json").read_text())
     assert card["sha256"] == hashlib.sha256(path.read_bytes()).hexdigest()
-    assert card["train_command"].startswith(f"python -m policies.train --model {name} ")
+    assert (card["policy"], card["file"]) == (name, path.name)
+    model = name.removesuffix("-primitives")
+    assert card["train_command"].startswith(f"python -m policies.train --model {model} ")
     # Every stage, oldest first; the last one is the run the weights come from.
     assert card["train_commands"][-1] == card["train_command"]
     assert all(
-        c.startswith(f"python -m policies.train --model {name} ") for c in card["train_commands"]
+        c.startswith(f"python -m policies.train --model {model} ") for c in card["train_commands"]
     )
     assert len(card["data"]["sha256"]) == 64
     assert {"seen", "unseen", "h"} <= set(card["test_metric"])
 
     policy = policies.load(name, text_encoder=encoder)
-    assert policy.name == name
+    assert policy.name == model
     rng = np.random.default_rng(0)
     obs = {
         "rgb": rng.integers(0, 255, (224, 224, 3), dtype=np.uint8),

@@ -97,7 +97,14 @@ class LangGraspEnv(gym.Env):
                 f"object ({len(self.object_pool)} objects, all clutter only)"
             )
 
-        self.builder = SceneBuilder(self.arena, self.object_pool)
+        materialize = None
+        if self.object_set.materialize is not None:
+            build = self.object_set.materialize
+
+            def materialize(obj):  # built on first use, with the same executability filter
+                return without_grasps_wider_than(build(obj), widest)
+
+        self.builder = SceneBuilder(self.arena, self.object_pool, materialize)
         self.observation_space = spaces.Dict(
             {
                 "rgb": spaces.Box(0, 255, (height, width, 3), np.uint8),
@@ -120,6 +127,15 @@ class LangGraspEnv(gym.Env):
     def image_size(self) -> tuple[int, int]:
         return self.arena.image_size
 
+    def _bind_model(self, model) -> None:
+        """Use ``model`` from now on: fresh MjData (the executor follows it), renderer assets."""
+        import mujoco
+
+        self.data = mujoco.MjData(model)
+        self._bound_model = model
+        if self._scene_renderer is not None:
+            self._scene_renderer.use_model(model)
+
     def _renderer(self):
         if self._scene_renderer is None:
             from lgrasp_env.scene.scene_renderer import SceneRenderer
@@ -141,7 +157,7 @@ class LangGraspEnv(gym.Env):
         count = int(rng.integers(low, high + 1))
         model = self.builder.model
         if self.data is None:
-            self.data = mujoco.MjData(model)
+            self._bind_model(model)
             self._nominal = NominalAppearance.read(model)
         self.randomization_draw = apply_randomization(model, self._nominal, self.randomization, rng)
         touching = 0.0 if self.scene_kind == "single" else 0.5
@@ -151,10 +167,15 @@ class LangGraspEnv(gym.Env):
                 objects = (graspable[int(rng.integers(len(graspable)))],)
             else:
                 objects = episodes.choose_objects(self.object_pool, count, rng)
-            self.scene = self.builder.activate(objects, self.data)
             try:
+                self.scene = self.builder.activate(objects, self.data)
+                if self.scene.model is not self._bound_model:  # compiled for this episode
+                    self._bind_model(self.scene.model)
+                if not any(inst.model.graspable for inst in self.scene.instances[:1]):
+                    # Built at first use, the drawn target kept no validated grasp.
+                    raise SceneError(f"{objects[0].id} has no validated grasp")
                 self.placements, settle_report = episodes.build_layout(
-                    model, self.data, self.scene, self.arena, rng, touching
+                    self.scene.model, self.data, self.scene, self.arena, rng, touching
                 )
                 break
             except SceneError:

@@ -19,11 +19,16 @@ class ObjectSet:
 
     ``seen_ids`` names the objects used for training; every other object counts as unseen,
     so objects a user adds to a set are unseen until the split names them.
+
+    ``materialize``, when set, turns one of ``objects`` into its built form (assets on disk,
+    validated grasps): sets too large to build up front (``procedural``) list cheap unbuilt
+    descriptions and build an object when an episode first uses it. None: already built.
     """
 
     name: str
     objects: tuple[ObjectModel, ...]
     seen_ids: frozenset[str] = frozenset()
+    materialize: Callable[[ObjectModel], ObjectModel] | None = None
 
     def select(self, split: str = "all") -> tuple[ObjectModel, ...]:
         if split not in OBJECT_SPLITS:
@@ -74,3 +79,7 @@ def _register_builtin_sets() -> None:
         from lgrasp_env.objects.scanned import make_scanned_set
 
         register_object_set("scanned", make_scanned_set)
+    if "procedural" not in _FACTORIES:
+        from lgrasp_env.objects.procedural import make_procedural_set
+
+        register_object_set("procedural", make_procedural_set)

@@ -1,14 +1,20 @@
-"""Build time: compile robot + arena + every object of the pool into one MjModel, once.
+"""Build time: compile robot + arena + the objects into MjModels.
 
-At episode time a scene *activates* some of those objects: they collide and are placed on
-the table; the rest are parked far outside every camera, weightless and without contacts.
-One model per env means one compile and one rendering context (dm_control's build-time /
-episode-time split; ManiSkill's reconfiguration without recompiling).
+Small pools (the primitives, the scanned set) compile robot + arena + every object into
+one MjModel, once. At episode time a scene *activates* some of those objects: they collide
+and are placed on the table; the rest are parked far outside every camera, weightless and
+without contacts (dm_control's build-time / episode-time split; ManiSkill's
+reconfiguration without recompiling).
+
+Large pools (``procedural``, thousands of objects) compile *per episode*: robot + arena +
+only the episode's objects, from a kept MjSpec (~30 ms with MuJoCo's asset cache), so
+memory and compile time do not grow with the pool. Measured alternative: one model of 1,000
+procedural objects would hold ~10,000 hull meshes and compile for minutes.
 """
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -20,6 +26,7 @@ from lgrasp_env.scene.arena_config import ArenaConfig
 
 PARKING_ORIGIN = (6.0, 6.0, 0.5)  # far from the table and from every camera
 PARKING_SPACING = 0.5
+MAX_SHARED_POOL = 64  # pools above this compile per episode (see the module docstring)
 
 
 @dataclass(frozen=True)
@@ -52,18 +59,42 @@ def parking_position(index: int) -> tuple[float, float, float]:
 
 
 class SceneBuilder:
-    """Compiles the env's single model and activates object subsets for episodes."""
+    """Compiles the env's model(s) and activates object subsets for episodes.
 
-    def __init__(self, arena: ArenaConfig, objects: Sequence[ObjectModel]):
+    ``materialize`` builds an object of the pool on first use (``ObjectSet.materialize``);
+    ``compile_per_episode`` defaults to True for pools larger than ``MAX_SHARED_POOL`` or
+    with a ``materialize`` hook. ``model`` is the current episode's model (before the first
+    ``activate`` of a per-episode builder: robot + arena alone).
+    """
+
+    def __init__(
+        self,
+        arena: ArenaConfig,
+        objects: Sequence[ObjectModel],
+        materialize: Callable[[ObjectModel], ObjectModel] | None = None,
+        compile_per_episode: bool | None = None,
+    ):
         from lgrasp_env.robots.kinova_gen3 import build_robot_spec
 
         self.arena = arena
         self.objects = tuple(objects)
+        if compile_per_episode is None:
+            compile_per_episode = materialize is not None or len(self.objects) > MAX_SHARED_POOL
+        self.compile_per_episode = compile_per_episode
+        self._materialize = materialize or (lambda obj: obj)
         spec = build_robot_spec()
         add_arena(spec, arena)
         robot_spec = spec.copy()
         self._add_keyframes(robot_spec, 0)
         self.robot_model = robot_spec.compile()  # robot + arena only: the IK model
+        if compile_per_episode:
+            self._base_spec = spec
+            self.model = robot_spec.compile()
+            self.spec = robot_spec
+            self._base_counts = (self.model.ngeom, self.model.nlight, self.model.ncam)
+            return
+        if materialize is not None:
+            self.objects = tuple(self._materialize(o) for o in self.objects)
         for index, obj in enumerate(self.objects):
             body = spec.worldbody.add_body(
                 name=f"object/{obj.id}", pos=list(parking_position(index))
@@ -100,7 +131,13 @@ class SceneBuilder:
             spec.add_key(name=name, qpos=qpos, ctrl=[*arm, 0.0])
 
     def activate(self, objects: Sequence[ObjectModel], data) -> CompiledScene:
-        """Make ``objects`` the scene: enable their contacts and gravity, park the rest."""
+        """Make ``objects`` the scene: enable their contacts and gravity, park the rest.
+
+        A per-episode builder compiles a new model instead (``data`` is then unused: the
+        caller needs an ``MjData`` of ``scene.model``); the instances carry built objects.
+        """
+        if self.compile_per_episode:
+            return self._compile_episode(objects)
         model = self.model
         active = {o.id for o in objects}
         for index, obj in enumerate(self.objects):
@@ -130,6 +167,49 @@ class SceneBuilder:
             for i, obj in enumerate(objects)
         )
         return CompiledScene(model, instances)
+
+
+    def _compile_episode(self, objects: Sequence[ObjectModel]) -> CompiledScene:
+        built = [self._materialize(o) for o in objects]
+        spec = self._base_spec.copy()
+        for index, obj in enumerate(built):
+            body = spec.worldbody.add_body(
+                name=f"object/{obj.id}", pos=list(parking_position(index))
+            )
+            body.add_freejoint(name=f"object/{obj.id}/joint")
+            add_object_to_body(spec, body, obj, prefix=f"object/{obj.id}/")
+        self._add_keyframes(spec, len(built))
+        model = spec.compile()
+        # Appearance randomisation was drawn on the previous model: carry it over (the
+        # robot's and arena's geoms, lights and cameras come first, with the same ids).
+        previous, (ngeom, nlight, ncam) = self.model, self._base_counts
+        model.geom_matid[:ngeom] = previous.geom_matid[:ngeom]
+        model.geom_rgba[:ngeom] = previous.geom_rgba[:ngeom]
+        for name in ("light_pos", "light_dir", "light_diffuse"):
+            getattr(model, name)[:nlight] = getattr(previous, name)[:nlight]
+        for name in ("cam_pos", "cam_quat"):
+            getattr(model, name)[:ncam] = getattr(previous, name)[:ncam]
+        self.model, self.spec = model, spec
+        instances = []
+        for i, obj in enumerate(built):
+            body_id = model.body(f"object/{obj.id}").id
+            joint_id = model.joint(f"object/{obj.id}/joint").id
+            geoms = tuple(
+                g
+                for g in range(model.ngeom)
+                if model.geom_bodyid[g] == body_id and model.geom_contype[g] != 0
+            )
+            instances.append(
+                ObjectInstance(
+                    f"obj{i}",
+                    obj,
+                    body_id,
+                    int(model.jnt_qposadr[joint_id]),
+                    int(model.jnt_dofadr[joint_id]),
+                    geoms,
+                )
+            )
+        return CompiledScene(model, tuple(instances))
 
 
 def object_positions(data, scene: CompiledScene) -> np.ndarray:

@@ -18,13 +18,11 @@ class SceneRenderer:
     def __init__(self, model, height: int, width: int, max_geom: int = 2000):
         import mujoco
 
-        self.model = model
         self.height, self.width = height, width
+        self._max_geom = max_geom
         self._gl = mujoco.GLContext(max(width, 640), max(height, 480))
-        self._gl.make_current()
-        self._context = mujoco.MjrContext(model, mujoco.mjtFontScale.mjFONTSCALE_150)
-        mujoco.mjr_setBuffer(mujoco.mjtFramebuffer.mjFB_OFFSCREEN, self._context)
-        self._scene = mujoco.MjvScene(model, maxgeom=max_geom)
+        self._context = None
+        self.use_model(model)
         self._option = mujoco.MjvOption()
         self._option.geomgroup[:] = VISIBLE_GROUPS
         self._option.sitegroup[:] = 0
@@ -32,6 +30,19 @@ class SceneRenderer:
         self._rect = mujoco.MjrRect(0, 0, width, height)
         self._rgb = np.empty((height, width, 3), dtype=np.uint8)
         self._depth = np.empty((height, width), dtype=np.float32)
+
+    def use_model(self, model) -> None:
+        """Draw ``model`` from now on: the GL context stays, the model's assets are uploaded
+        (for envs that compile a model per episode)."""
+        import mujoco
+
+        self.model = model
+        self._gl.make_current()
+        if self._context is not None:
+            self._context.free()
+        self._context = mujoco.MjrContext(model, mujoco.mjtFontScale.mjFONTSCALE_150)
+        mujoco.mjr_setBuffer(mujoco.mjtFramebuffer.mjFB_OFFSCREEN, self._context)
+        self._scene = mujoco.MjvScene(model, maxgeom=self._max_geom)
 
     def _draw(self, data, camera) -> None:
         import mujoco

@@ -53,7 +53,7 @@ class MakeDatasetArgs:
     """Address of a running Ray cluster (``--out`` must then be on storage every node shares,
     with the project importable there); local Ray when unset."""
     object_set: str = "primitives"
-    """Object set the envs draw from: ``primitives`` or ``scanned``."""
+    """Object set the envs draw from: ``primitives``, ``scanned`` or ``procedural``."""
     single_fraction: float = 0.3
     """Fraction of scenes with a single object; the rest are cluttered."""
     test_seen_fraction: float = 0.1

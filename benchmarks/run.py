@@ -40,7 +40,7 @@ class RunConfig:
     envs: tuple[str, ...] = DEFAULT_ENVS
     """Env ids, one table column each."""
     object_set: str = "primitives"
-    """Object set: primitives (built in) or scanned."""
+    """Object set: primitives (built in), scanned or procedural (generated, built at first use)."""
     object_split: str = "all"
     """Objects to draw from: seen, unseen or all."""
     episodes: int = 100

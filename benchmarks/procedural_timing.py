@@ -1,0 +1,76 @@
+"""Reset / episode wall time and RSS of a procedural env against the pool size.
+
+``python -m benchmarks.procedural_timing --pools 20 1000 10000 --episodes 10``: each pool
+runs the same seeds twice, a first pass that builds what the episodes draw (first use) and a
+timed pass on the cache; one process per pool so the RSS is that env's alone.
+"""
+
+from __future__ import annotations
+
+import json
+import resource
+import subprocess
+import sys
+import time
+from dataclasses import dataclass
+
+
+@dataclass(frozen=True)
+class TimingArgs:
+    pools: tuple[int, ...] = (20, 1000, 10000)
+    """Pool sizes to compare."""
+    episodes: int = 10
+    """Timed episodes per env id and pool."""
+
+
+def measure(pool: int, episodes: int, per_episode: bool | None) -> dict:
+    """Mean reset and step seconds on the cached pass, and the process's peak RSS."""
+    import gymnasium as gym
+
+    import lgrasp_env  # noqa: F401
+    import policies
+    from lgrasp_env.objects.object_set import load_object_set
+
+    result: dict = {"pool": pool, "compile_per_episode": per_episode}
+    objects = load_object_set("procedural", pool_size=pool)
+    for env_id in ("LangGrasp-Single-v0", "LangGrasp-Cluttered-v0"):
+        env = gym.make(env_id, object_set=objects)
+        if per_episode is not None:  # rebuild the builder in the requested mode
+            from lgrasp_env.scene.scene_builder import SceneBuilder
+
+            u = env.unwrapped
+            u.builder = SceneBuilder(u.arena, u.object_pool, u.builder._materialize, per_episode)
+        oracle = policies.load("oracle")
+        for timed in (False, True):
+            resets, steps = [], []
+            for seed in range(episodes):
+                start = time.perf_counter()
+                obs, _ = env.reset(seed=seed)
+                resets.append(time.perf_counter() - start)
+                oracle.reset(env.unwrapped)
+                start = time.perf_counter()
+                env.step(oracle.act(obs))
+                steps.append(time.perf_counter() - start)
+        result[env_id] = {"reset_s": sum(resets) / episodes, "step_s": sum(steps) / episodes}
+        env.close()
+    result["max_rss_mb"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+    return result
+
+
+def main(args: TimingArgs) -> None:
+    # The smallest pool once as one shared model (today's path for small sets), then every
+    # pool compiled per episode (the default for a set that builds at first use).
+    runs = [(min(args.pools), False)] + [(p, None) for p in args.pools]
+    for pool, mode in runs:
+        code = (
+            "import json, benchmarks.procedural_timing as t; "
+            f"print(json.dumps(t.measure({pool}, {args.episodes}, {mode})))"
+        )
+        out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+        print(json.dumps(json.loads(out.stdout.strip().splitlines()[-1])), flush=True)
+
+
+if __name__ == "__main__":
+    import tyro
+
+    main(tyro.cli(TimingArgs))

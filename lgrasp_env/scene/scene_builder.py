@@ -8,8 +8,9 @@ reconfiguration without recompiling).
 
 Large pools (``procedural``, thousands of objects) compile *per episode*: robot + arena +
 only the episode's objects, from a kept MjSpec (~30 ms with MuJoCo's asset cache), so
-memory and compile time do not grow with the pool. Measured alternative: one model of 1,000
-procedural objects would hold ~10,000 hull meshes and compile for minutes.
+memory and compile time do not grow with the pool (a shared model would need every object
+built up front and thousands of hull meshes). The cost: a cached Single reset takes ~0.3 s
+instead of ~0.07 s with a shared model (compile, MjData, renderer upload, a new executor).
 """
 
 from __future__ import annotations

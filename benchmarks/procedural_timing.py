@@ -41,7 +41,7 @@ def measure(pool: int, episodes: int, per_episode: bool | None) -> dict:
             u = env.unwrapped
             u.builder = SceneBuilder(u.arena, u.object_pool, u.builder._materialize, per_episode)
         oracle = policies.load("oracle")
-        for timed in (False, True):
+        for _timed in (False, True):
             resets, steps = [], []
             for seed in range(episodes):
                 start = time.perf_counter()
@@ -66,7 +66,9 @@ def main(args: TimingArgs) -> None:
             "import json, benchmarks.procedural_timing as t; "
             f"print(json.dumps(t.measure({pool}, {args.episodes}, {mode})))"
         )
-        out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+        out = subprocess.run(
+            [sys.executable, "-c", code], capture_output=True, text=True, check=True
+        )
         print(json.dumps(json.loads(out.stdout.strip().splitlines()[-1])), flush=True)
 
 

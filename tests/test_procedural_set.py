@@ -20,10 +20,14 @@ def test_specs_are_a_pure_function_of_seed_and_index():
     assert draw_spec(3, 17) != draw_spec(4, 17)
     a, b = shape_geometry(draw_spec(0, 5).shape), shape_geometry(draw_spec(0, 5).shape)
     np.testing.assert_array_equal(a[0].vertices, b[0].vertices)
-    np.testing.assert_array_equal(make_texture(draw_spec(0, 5).appearance),
-                                  make_texture(draw_spec(0, 5).appearance))
+    np.testing.assert_array_equal(
+        make_texture(draw_spec(0, 5).appearance), make_texture(draw_spec(0, 5).appearance)
+    )
     # Object k does not depend on the pool size.
-    small, large = load_object_set("procedural", pool_size=10), load_object_set("procedural", pool_size=30)
+    small, large = (
+        load_object_set("procedural", pool_size=10),
+        load_object_set("procedural", pool_size=30),
+    )
     assert small.objects == large.objects[:10]
 
 
@@ -57,7 +61,9 @@ def test_every_object_has_words_and_every_category_occurs():
     for obj in objects:
         assert obj.name and obj.synonyms and obj.colors
         assert all(c in COLOR_WORDS for c in obj.colors)
-        assert obj.colors[0] in obj.name and obj.name.endswith(draw_spec(0, int(obj.id[-5:])).shape.noun)
+        assert obj.colors[0] in obj.name and obj.name.endswith(
+            draw_spec(0, int(obj.id[-5:])).shape.noun
+        )
         assert min(obj.resting_poses[0].grasps[0].opening, 0.073) <= 0.073
     assert len({o.name for o in objects}) > 300  # names are diverse enough for clutter
 
@@ -69,8 +75,13 @@ def test_instructions_are_unique_in_500_cluttered_scenes():
     for _ in range(500):
         objects = choose_objects(pool, int(rng.integers(4, 9)), rng)
         infos = [
-            SceneObjectInfo(f"obj{i}", o.names, o.category, o.colors,
-                            (float(rng.uniform(0.3, 0.6)), float(rng.uniform(-0.2, 0.2)), 0.05))
+            SceneObjectInfo(
+                f"obj{i}",
+                o.names,
+                o.category,
+                o.colors,
+                (float(rng.uniform(0.3, 0.6)), float(rng.uniform(-0.2, 0.2)), 0.05),
+            )
             for i, o in enumerate(objects)
         ]
         expression = choose_expression(infos[0], infos, rng)
@@ -80,7 +91,9 @@ def test_instructions_are_unique_in_500_cluttered_scenes():
     assert named >= 490
 
 
-@pytest.mark.parametrize("bad", [{"pool_size": 0}, {"pool_size": -3}, {"pool_size": 2.5}, {"seed": -1}])
+@pytest.mark.parametrize(
+    "bad", [{"pool_size": 0}, {"pool_size": -3}, {"pool_size": 2.5}, {"seed": -1}]
+)
 def test_bad_parameters_raise_a_clear_error(bad):
     field = next(iter(bad))
     with pytest.raises(ValueError, match=field):

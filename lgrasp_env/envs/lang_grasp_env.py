@@ -146,7 +146,6 @@ class LangGraspEnv(gym.Env):
 
     # -- Gymnasium API ---------------------------------------------------------------------
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
-        import mujoco
 
         super().reset(seed=seed)
         rng = self.np_random

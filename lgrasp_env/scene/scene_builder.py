@@ -169,7 +169,6 @@ class SceneBuilder:
         )
         return CompiledScene(model, instances)
 
-
     def _compile_episode(self, objects: Sequence[ObjectModel]) -> CompiledScene:
         built = [self._materialize(o) for o in objects]
         spec = self._base_spec.copy()

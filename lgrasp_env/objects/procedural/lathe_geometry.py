@@ -72,7 +72,9 @@ def _grid_faces(rows: int, cols: int) -> np.ndarray:
 
 def _surface(section: CrossSection, z: np.ndarray, scale: np.ndarray, n: int, inset=0.0, v=None):
     rings = [section.ring(n, s, inset) for s in scale]
-    vertices = np.concatenate([np.column_stack([r, np.full(len(r), zi)]) for r, zi in zip(rings, z)])
+    vertices = np.concatenate(
+        [np.column_stack([r, np.full(len(r), zi)]) for r, zi in zip(rings, z, strict=True)]
+    )
     u = np.tile(np.linspace(0.0, 1.0, n + 1), len(z))
     if v is None:
         span = (z - z[0]) / max(z[-1] - z[0], 1e-9)
@@ -85,7 +87,11 @@ def _cap(ring: np.ndarray, z: float, up: bool) -> MeshPart:
     centre = np.array([[0.0, 0.0, z]])
     vertices = np.concatenate([centre, np.column_stack([ring, np.full(len(ring), z)])])
     k = np.arange(1, len(ring))
-    faces = np.stack([np.zeros_like(k), k, k + 1], 1) if up else np.stack([np.zeros_like(k), k + 1, k], 1)
+    faces = (
+        np.stack([np.zeros_like(k), k, k + 1], 1)
+        if up
+        else np.stack([np.zeros_like(k), k + 1, k], 1)
+    )
     uv = np.column_stack([np.full(len(vertices), 0.5), np.full(len(vertices), PLAIN_V)])
     return MeshPart(vertices, uv, faces)
 
@@ -111,8 +117,15 @@ def solid_lathe(section: CrossSection, z, scale, n: int = 48) -> tuple[MeshPart,
     """A closed solid of revolution-like shape from profile knots ``(z, scale)``."""
     z, scale = np.asarray(z, float), np.asarray(scale, float)
     side = _surface(section, z, scale, n)
-    parts = [side, _cap(section.ring(n, scale[0]), z[0], False), _cap(section.ring(n, scale[-1]), z[-1], True)]
-    hull_rings = [np.column_stack([section.ring(24, s)[:-1], np.full(24, zi)]) for s, zi in zip(scale, z)]
+    parts = [
+        side,
+        _cap(section.ring(n, scale[0]), z[0], False),
+        _cap(section.ring(n, scale[-1]), z[-1], True),
+    ]
+    hull_rings = [
+        np.column_stack([section.ring(24, s)[:-1], np.full(24, zi)])
+        for s, zi in zip(scale, z, strict=True)
+    ]
     hulls = [np.concatenate(hull_rings[i : j + 1]) for i, j in concave_runs(z, scale)]
     return MeshPart.concatenate(parts), hulls
 
@@ -130,16 +143,26 @@ def hollow_lathe(
     inner.faces = inner.faces[:, ::-1]  # facing the inside
     top_out, top_in = section.ring(n, scale[-1]), section.ring(n, scale[-1], wall)
     rim_vertices = np.concatenate(
-        [np.column_stack([top_out, np.full(n + 1, z[-1])]), np.column_stack([top_in, np.full(n + 1, z[-1])])]
+        [
+            np.column_stack([top_out, np.full(n + 1, z[-1])]),
+            np.column_stack([top_in, np.full(n + 1, z[-1])]),
+        ]
     )
-    rim = MeshPart(rim_vertices, np.column_stack([np.zeros(2 * n + 2) + 0.5, np.full(2 * n + 2, PLAIN_V)]), _grid_faces(2, n + 1)[:, ::-1])
+    rim = MeshPart(
+        rim_vertices,
+        np.column_stack([np.zeros(2 * n + 2) + 0.5, np.full(2 * n + 2, PLAIN_V)]),
+        _grid_faces(2, n + 1)[:, ::-1],
+    )
     floor = _cap(section.ring(n, scale[0], wall), z[0] + base, True)
     bottom = _cap(section.ring(n, scale[0]), z[0], False)
     mesh = MeshPart.concatenate([outer, inner, rim, floor, bottom])
 
     fine = 8 * sectors
     base_hull = np.concatenate(
-        [np.column_stack([section.ring(24, scale[0])[:-1], np.full(24, h)]) for h in (z[0], z[0] + base)]
+        [
+            np.column_stack([section.ring(24, scale[0])[:-1], np.full(24, h)])
+            for h in (z[0], z[0] + base)
+        ]
     )
     hulls = [base_hull]
     for i, j in concave_runs(z, scale):
@@ -168,7 +191,7 @@ def tube(points: np.ndarray, radius: float, n: int = 16) -> tuple[MeshPart, list
         other = np.cross(tangent, side)
         theta = np.linspace(0.0, 2 * np.pi, n + 1)
         rings.append(p + radius * (np.outer(np.cos(theta), side) + np.outer(np.sin(theta), other)))
-    for a, b in zip(rings[:-1], rings[1:]):
+    for a, b in zip(rings[:-1], rings[1:], strict=True):
         hulls.append(np.concatenate([a[:-1], b[:-1]]))
     vertices = np.concatenate(rings)
     uv = np.column_stack([np.full(len(vertices), 0.5), np.full(len(vertices), PLAIN_V)])

@@ -97,8 +97,12 @@ def _build(spec: ProceduralSpec, config: ProceduralBuildConfig, out: Path):
         path = out / f"hull_{index}.obj"
         write_hull(hull, path)
         collision.append(CollisionGeom(type="mesh", mesh_file=path, volume=float(hull.volume)))
-    write_textured_obj(SimpleNamespace(vertices=mesh.vertices, faces=mesh.faces,
-                                       visual=SimpleNamespace(uv=mesh.uv)), out / "visual.obj")
+    write_textured_obj(
+        SimpleNamespace(
+            vertices=mesh.vertices, faces=mesh.faces, visual=SimpleNamespace(uv=mesh.uv)
+        ),
+        out / "visual.obj",
+    )
     write_png(make_texture(spec.appearance), out / "texture.png")
 
     lowest = float(min(h.vertices[:, 2].min() for h in hulls))
@@ -121,7 +125,9 @@ def _build(spec: ProceduralSpec, config: ProceduralBuildConfig, out: Path):
         rim = rim_grasps(spec.shape)
         if rim:  # open vessels: across the wall (see rim_grasps)
             candidates = [
-                GraspLabel(tuple(float(v) for v in c - centre), tuple(float(v) for v in a), w, PAD_WIDTH)
+                GraspLabel(
+                    tuple(float(v) for v in c - centre), tuple(float(v) for v in a), w, PAD_WIDTH
+                )
                 for c, a, w in rim
             ]
         else:
@@ -141,5 +147,7 @@ def _build(spec: ProceduralSpec, config: ProceduralBuildConfig, out: Path):
         stats["reasons"]["tipped_over"] = 1
     stats["validated"] = len(labels)
     stats["seconds"] = round(time.perf_counter() - start, 3)
-    model = dataclasses.replace(model, resting_poses=(dataclasses.replace(pose, grasps=tuple(labels)),))
+    model = dataclasses.replace(
+        model, resting_poses=(dataclasses.replace(pose, grasps=tuple(labels)),)
+    )
     return model, stats

@@ -32,8 +32,13 @@ FRUIT_COLORS: dict[str, tuple[str, ...]] = {
     "lime": ("green",),
     "peach": ("orange", "pink"),
 }
-PATTERN_WORDS = {"solid": "", "two_tone": "two-tone", "striped": "striped", "dotted": "dotted",
-                 "labelled": "labelled"}
+PATTERN_WORDS = {
+    "solid": "",
+    "two_tone": "two-tone",
+    "striped": "striped",
+    "dotted": "dotted",
+    "labelled": "labelled",
+}
 NOUN_SYNONYMS: dict[str, tuple[str, ...]] = {
     "bottle": ("flask",),
     "jar": ("pot",),
@@ -86,7 +91,7 @@ def size_word(quantile: float) -> str:
 
 
 def object_words(noun: str, colors: tuple[str, ...], pattern: str, quantile: float) -> ObjectWords:
-    """"striped blue bottle" (+ "striped blue flask"); the first colour word is the main one."""
+    """ "striped blue bottle" (+ "striped blue flask"); the first colour word is the main one."""
     adjectives = [size_word(quantile), PATTERN_WORDS[pattern], colors[0]]
     prefix = " ".join(a for a in adjectives if a)
     name = f"{prefix} {noun}"

@@ -108,4 +108,11 @@ def unbuilt_model(spec: ProceduralSpec) -> ObjectModel:
     )
 
 
-__all__ = ["COLOR_WORDS", "ProceduralSpec", "draw_spec", "object_id", "parse_object_id", "unbuilt_model"]
+__all__ = [
+    "COLOR_WORDS",
+    "ProceduralSpec",
+    "draw_spec",
+    "object_id",
+    "parse_object_id",
+    "unbuilt_model",
+]

@@ -52,14 +52,20 @@ def make_procedural_set(
     """Objects ``0 .. pool_size-1`` of the set seeded ``seed``; every fifth index unseen."""
     if root is not None:
         raise ValueError("object_root does not apply to the procedural set (it reads no files)")
-    if isinstance(pool_size, bool) or not isinstance(pool_size, int) or not 1 <= pool_size <= MAX_POOL_SIZE:
+    if (
+        isinstance(pool_size, bool)
+        or not isinstance(pool_size, int)
+        or not 1 <= pool_size <= MAX_POOL_SIZE
+    ):
         raise ValueError(f"pool_size must be an integer in [1, {MAX_POOL_SIZE}], got {pool_size!r}")
     if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
         raise ValueError(f"seed must be a non-negative integer, got {seed!r}")
     objects = tuple(unbuilt_model(draw_spec(seed, k)) for k in range(pool_size))
     seen = frozenset(o.id for k, o in enumerate(objects) if is_seen_index(k))
     cache_root = None if cache_dir is None else str(cache_dir)
-    return ObjectSet("procedural", objects, seen, materialize=partial(materialize_object, cache_root=cache_root))
+    return ObjectSet(
+        "procedural", objects, seen, materialize=partial(materialize_object, cache_root=cache_root)
+    )
 
 
 def _build_index(job: tuple[int, int, str | None]) -> dict[str, Any]:
@@ -83,7 +89,9 @@ def build_objects(
     cache_root = None if cache_dir is None else str(cache_dir)
     jobs = [(seed, int(k), cache_root) for k in indices]
     workers = workers or min(len(jobs), os.cpu_count() or 1)
-    with tqdm(total=len(jobs), desc="building procedural objects", unit="obj", disable=not progress) as bar:
+    with tqdm(
+        total=len(jobs), desc="building procedural objects", unit="obj", disable=not progress
+    ) as bar:
         if workers <= 1:
             for job in jobs:
                 yield _build_index(job)

@@ -71,26 +71,52 @@ def draw_shape(rng: np.random.Generator, category: str | None = None) -> ShapePa
     u = lambda low, high: _uniform(rng, low, high, q)  # noqa: E731
     noun = category
     if category == "bottle":
-        dims = dict(radius=u(0.026, 0.034), body=u(0.08, 0.12), shoulder=u(0.02, 0.035),
-                    neck_radius=u(0.0135, 0.018), neck=u(0.03, 0.045), squareness=rng.choice([2.0, 2.0, 4.0]))
+        dims = dict(
+            radius=u(0.026, 0.034),
+            body=u(0.08, 0.12),
+            shoulder=u(0.02, 0.035),
+            neck_radius=u(0.0135, 0.018),
+            neck=u(0.03, 0.045),
+            squareness=rng.choice([2.0, 2.0, 4.0]),
+        )
     elif category == "jar":
-        dims = dict(radius=u(0.027, 0.034), height=u(0.07, 0.11), lid=u(0.012, 0.02), squareness=rng.choice([2.0, 3.0]))
+        dims = dict(
+            radius=u(0.027, 0.034),
+            height=u(0.07, 0.11),
+            lid=u(0.012, 0.02),
+            squareness=rng.choice([2.0, 3.0]),
+        )
     elif category == "can":
         dims = dict(radius=u(0.026, 0.034), height=u(0.07, 0.12))
     elif category == "cup":
         dims = dict(radius=u(0.026, 0.030), taper=u(0.7, 0.9), height=u(0.07, 0.10))
     elif category == "box":
-        dims = dict(half_x=u(0.02, 0.033), half_y=u(0.032, 0.06), height=u(0.05, 0.11), squareness=u(6.0, 10.0))
+        dims = dict(
+            half_x=u(0.02, 0.033),
+            half_y=u(0.032, 0.06),
+            height=u(0.05, 0.11),
+            squareness=u(6.0, 10.0),
+        )
     elif category == "carton":
-        dims = dict(half_x=u(0.025, 0.033), half_y=u(0.025, 0.04), height=u(0.12, 0.17), squareness=u(7.0, 12.0))
+        dims = dict(
+            half_x=u(0.025, 0.033),
+            half_y=u(0.025, 0.04),
+            height=u(0.12, 0.17),
+            squareness=u(7.0, 12.0),
+        )
     elif category == "mug":
         dims = dict(radius=u(0.026, 0.030), height=u(0.07, 0.095), handle=u(0.018, 0.026))
     elif category == "bowl":
         dims = dict(radius=u(0.028, 0.031), height=u(0.05, 0.062), foot=u(0.5, 0.65))
     elif category == "tool":
         noun = TOOL_KINDS[int(rng.integers(len(TOOL_KINDS)))]
-        dims = dict(head_x=u(0.015, 0.022), head_y=u(0.024, 0.034), head_z=u(0.05, 0.065),
-                    handle_radius=u(0.011, 0.015), handle=u(0.08, 0.13))
+        dims = dict(
+            head_x=u(0.015, 0.022),
+            head_y=u(0.024, 0.034),
+            head_z=u(0.05, 0.065),
+            handle_radius=u(0.011, 0.015),
+            handle=u(0.08, 0.13),
+        )
     elif category == "fruit":
         noun = FRUIT_KINDS[int(rng.integers(len(FRUIT_KINDS)))]
         dims = dict(radius=u(0.029, 0.034), height=u(0.058, 0.068), oval=u(0.9, 1.0))
@@ -140,7 +166,9 @@ def shape_geometry(shape: ShapeParams) -> tuple[MeshPart, list[Hull]]:
 
 
 def _mug(radius: float, height: float, reach: float) -> tuple[MeshPart, list[Hull]]:
-    body, hulls = hollow_lathe(CrossSection(radius, radius), [0.0, height], [1.0, 1.0], 0.0045, 0.006)
+    body, hulls = hollow_lathe(
+        CrossSection(radius, radius), [0.0, height], [1.0, 1.0], 0.0045, 0.006
+    )
     angle = np.linspace(-np.pi / 2, np.pi / 2, 7)
     mid, half = 0.52 * height, 0.3 * height
     points = np.column_stack(
@@ -154,8 +182,10 @@ def _tool(p: ShapeParams) -> tuple[MeshPart, list[Hull]]:
     """A head standing on the table with a handle lying along +x from its side."""
     squareness = {"hammer": 8.0, "mallet": 2.0, "brush": 10.0}[p.noun]
     head, head_hulls = solid_lathe(
-        CrossSection(p["head_x"], p["head_y"], squareness), [0.0, 0.003, p["head_z"] - 0.003, p["head_z"]],
-        [0.96, 1.0, 1.0, 0.96], n=48,
+        CrossSection(p["head_x"], p["head_y"], squareness),
+        [0.0, 0.003, p["head_z"] - 0.003, p["head_z"]],
+        [0.96, 1.0, 1.0, 0.96],
+        n=48,
     )
     r, length = p["handle_radius"], p["handle"]
     handle, handle_hulls = solid_lathe(CrossSection(r, r), [0.0, length], [1.0, 0.85], n=24)
@@ -196,12 +226,24 @@ def nominal_volume(shape: ShapeParams) -> float:
     factor; vessels by their walls (a pure function of the dimensions, so the unbuilt and the
     built object weigh the same)."""
     x, y, z = nominal_extent(shape)
-    fill = {"bottle": 0.55, "jar": 0.75, "can": 0.78, "box": 0.95, "carton": 0.95,
-            "tool": 0.45, "fruit": 0.5, "cup": 0.2, "mug": 0.22, "bowl": 0.18}[shape.category]
+    fill = {
+        "bottle": 0.55,
+        "jar": 0.75,
+        "can": 0.78,
+        "box": 0.95,
+        "carton": 0.95,
+        "tool": 0.45,
+        "fruit": 0.5,
+        "cup": 0.2,
+        "mug": 0.22,
+        "bowl": 0.18,
+    }[shape.category]
     return fill * x * y * z
 
 
-def design_grasp(shape: ShapeParams) -> tuple[tuple[float, float, float], tuple[float, float, float], float]:
+def design_grasp(
+    shape: ShapeParams,
+) -> tuple[tuple[float, float, float], tuple[float, float, float], float]:
     """The grasp the dimensions were drawn for: (centre, closing axis, opening), in the
     resting frame before centring (z up from the table)."""
     p, c = shape, shape.category

@@ -156,3 +156,25 @@ def test_small_sets_keep_their_recorded_episodes(env_id, seed, instruction, rgb_
     assert hashlib.sha256(obs["rgb"].tobytes()).hexdigest()[:12] == rgb_hash
     assert info["success"] is success
     env.close()
+
+
+def test_reused_render_context_draws_what_a_fresh_one_draws(tmp_path, monkeypatch):
+    """Per-episode models keep a fixed asset layout; re-uploading only the object slots into
+    the old GL context must give the pixels a new context gives."""
+    import gymnasium as gym
+
+    import lgrasp_env  # noqa: F401
+    from lgrasp_env.scene.arena import CAMERA_NAME
+    from lgrasp_env.scene.scene_renderer import SceneRenderer
+
+    monkeypatch.setenv("LGRASP_CACHE", str(tmp_path))
+    objects = load_object_set("procedural", pool_size=40)
+    env = gym.make("LangGrasp-Cluttered-v0", object_set=objects, num_objects=(3, 4)).unwrapped
+    env.reset(seed=0)
+    env.reset(seed=1)  # the renderer now holds the assets of seed 0's objects, re-uploaded
+    reused = env._renderer().rgbd(env.data, CAMERA_NAME)[0]
+    fresh_renderer = SceneRenderer(env.scene.model, *env.image_size)
+    fresh = fresh_renderer.rgbd(env.data, CAMERA_NAME)[0]
+    fresh_renderer.close()
+    np.testing.assert_array_equal(reused, fresh)
+    env.close()

@@ -134,7 +134,7 @@ class LangGraspEnv(gym.Env):
         self.data = mujoco.MjData(model)
         self._bound_model = model
         if self._scene_renderer is not None:
-            self._scene_renderer.use_model(model)
+            self._scene_renderer.use_model(model, self.builder.fixed_assets)
 
     def _renderer(self):
         if self._scene_renderer is None:

@@ -93,7 +93,13 @@ class SceneBuilder:
             self.model = robot_spec.compile()
             self.spec = robot_spec
             self._base_counts = (self.model.ngeom, self.model.nlight, self.model.ncam)
+            # Episode models pad their object meshes and textures to fixed slot counts, so
+            # consecutive models have the same asset layout and a renderer can re-upload
+            # just the object slots instead of building a new GL context.
+            self.fixed_assets = (self.model.nmesh, self.model.ntex)
+            self._mesh_slots, self._texture_slots = 64, 8
             return
+        self.fixed_assets = None  # one model: nothing is re-uploaded
         if materialize is not None:
             self.objects = tuple(self._materialize(o) for o in self.objects)
         for index, obj in enumerate(self.objects):
@@ -179,6 +185,7 @@ class SceneBuilder:
             body.add_freejoint(name=f"object/{obj.id}/joint")
             add_object_to_body(spec, body, obj, prefix=f"object/{obj.id}/")
         self._add_keyframes(spec, len(built))
+        self._pad_asset_slots(spec)
         model = spec.compile()
         # Appearance randomisation was drawn on the previous model: carry it over (the
         # robot's and arena's geoms, lights and cameras come first, with the same ids).
@@ -210,6 +217,26 @@ class SceneBuilder:
                 )
             )
         return CompiledScene(model, tuple(instances))
+
+    def _pad_asset_slots(self, spec) -> None:
+        """Unused placeholder meshes and textures up to the slot counts (grown as needed)."""
+        import mujoco
+
+        base_meshes, base_textures = self.fixed_assets
+        meshes, textures = len(spec.meshes) - base_meshes, len(spec.textures) - base_textures
+        self._mesh_slots = max(self._mesh_slots, -(-meshes // 64) * 64)
+        self._texture_slots = max(self._texture_slots, -(-textures // 8) * 8)
+        tetrahedron = [0, 0, 0, 0.01, 0, 0, 0, 0.01, 0, 0, 0, 0.01]
+        for i in range(self._mesh_slots - meshes):
+            spec.add_mesh(name=f"slot/mesh_{i}", uservert=tetrahedron)
+        for i in range(self._texture_slots - textures):
+            spec.add_texture(
+                name=f"slot/texture_{i}",
+                type=mujoco.mjtTexture.mjTEXTURE_2D,
+                builtin=mujoco.mjtBuiltin.mjBUILTIN_FLAT,
+                width=8,
+                height=8,
+            )
 
 
 def object_positions(data, scene: CompiledScene) -> np.ndarray:

@@ -22,6 +22,7 @@ class SceneRenderer:
         self._max_geom = max_geom
         self._gl = mujoco.GLContext(max(width, 640), max(height, 480))
         self._context = None
+        self.model = model
         self.use_model(model)
         self._option = mujoco.MjvOption()
         self._option.geomgroup[:] = VISIBLE_GROUPS
@@ -31,13 +32,27 @@ class SceneRenderer:
         self._rgb = np.empty((height, width, 3), dtype=np.uint8)
         self._depth = np.empty((height, width), dtype=np.float32)
 
-    def use_model(self, model) -> None:
-        """Draw ``model`` from now on: the GL context stays, the model's assets are uploaded
-        (for envs that compile a model per episode)."""
+    def use_model(self, model, fixed_assets: tuple[int, int] | None = None) -> None:
+        """Draw ``model`` from now on (for envs that compile a model per episode).
+
+        ``fixed_assets = (meshes, textures)``: the first that many are the same as in the
+        current model and the asset counts match, so only the rest are re-uploaded into the
+        existing GL context; otherwise a new context uploads everything.
+        """
         import mujoco
 
-        self.model = model
+        previous, self.model = self.model if self._context is not None else None, model
         self._gl.make_current()
+        same_layout = previous is not None and all(
+            getattr(previous, n) == getattr(model, n) for n in ("nmesh", "ntex", "nhfield", "nskin")
+        )
+        if fixed_assets is not None and same_layout:
+            for mesh in range(fixed_assets[0], model.nmesh):
+                mujoco.mjr_uploadMesh(model, self._context, mesh)
+            for texture in range(fixed_assets[1], model.ntex):
+                mujoco.mjr_uploadTexture(model, self._context, texture)
+            self._scene = mujoco.MjvScene(model, maxgeom=self._max_geom)
+            return
         if self._context is not None:
             self._context.free()
         self._context = mujoco.MjrContext(model, mujoco.mjtFontScale.mjFONTSCALE_150)

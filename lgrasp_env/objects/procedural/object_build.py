@@ -60,7 +60,7 @@ def procedural_cache(root: Path | None = None) -> AssetCache:
 
 
 # Bump when the build's output changes for the same spec and config.
-BUILD_VERSION = 2
+BUILD_VERSION = 3
 
 
 def cache_key(spec: ProceduralSpec, config: ProceduralBuildConfig) -> str:

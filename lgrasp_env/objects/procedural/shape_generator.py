@@ -5,8 +5,9 @@ cartons, mugs (with handles), bowls, tools (handle + head) and fruit.
 turns it into a visual mesh and convex hulls. Ranges are chosen so every shape has a part
 the 2F-85 can close on that is at most 70 mm across (its 85 mm stroke minus side gaps) and
 at least 29 mm above the table (the fingertips reach ~25 mm below the TCP). Open vessels
-(cups, mugs, bowls) stay under 62 mm: the fingers must clear a thin rim, and wider ones
-made the descending fingers land on it.
+(cups, mugs, bowls) are taken across their wall (``rim_grasps``), which is made 6-7 mm
+thick so the env's depth-based lift sees the rim between the jaws (thinner rims let it
+see the floor inside, and the TCP went down until the fingers' linkage hit the rim).
 """
 
 from __future__ import annotations
@@ -41,6 +42,7 @@ CATEGORIES = tuple(CATEGORY_WEIGHTS)
 TOOL_KINDS = ("hammer", "mallet", "brush")
 FRUIT_KINDS = ("apple", "orange", "lemon", "plum", "lime", "peach")
 MAX_GRASP_WIDTH = 0.070
+WALL = {"cup": 0.0065, "mug": 0.007, "bowl": 0.006}  # vessel wall thickness (m)
 
 
 @dataclass(frozen=True)
@@ -89,7 +91,7 @@ def draw_shape(rng: np.random.Generator, category: str | None = None) -> ShapePa
     elif category == "can":
         dims = dict(radius=u(0.026, 0.034), height=u(0.07, 0.12))
     elif category == "cup":
-        dims = dict(radius=u(0.026, 0.030), taper=u(0.7, 0.9), height=u(0.07, 0.10))
+        dims = dict(radius=u(0.029, 0.035), taper=u(0.7, 0.9), height=u(0.07, 0.10))
     elif category == "box":
         dims = dict(
             half_x=u(0.02, 0.033),
@@ -105,9 +107,9 @@ def draw_shape(rng: np.random.Generator, category: str | None = None) -> ShapePa
             squareness=u(7.0, 12.0),
         )
     elif category == "mug":
-        dims = dict(radius=u(0.026, 0.030), height=u(0.07, 0.095), handle=u(0.018, 0.026))
+        dims = dict(radius=u(0.029, 0.035), height=u(0.07, 0.095), handle=u(0.018, 0.026))
     elif category == "bowl":
-        dims = dict(radius=u(0.028, 0.031), height=u(0.05, 0.062), foot=u(0.5, 0.65))
+        dims = dict(radius=u(0.032, 0.038), height=u(0.05, 0.062), foot=u(0.5, 0.65))
     elif category == "tool":
         noun = TOOL_KINDS[int(rng.integers(len(TOOL_KINDS)))]
         dims = dict(
@@ -150,12 +152,14 @@ def shape_geometry(shape: ShapeParams) -> tuple[MeshPart, list[Hull]]:
         return solid_lathe(section, [0.0, 0.003, h - 0.003, h], [0.96, 1.0, 1.0, 0.96], n=64)
     if c == "cup":
         r, h = p["radius"], p["height"]
-        return hollow_lathe(CrossSection(r, r), [0.0, h], [p["taper"], 1.0], wall=0.004, base=0.006)
+        return hollow_lathe(
+            CrossSection(r, r), [0.0, h], [p["taper"], 1.0], wall=WALL["cup"], base=0.006
+        )
     if c == "bowl":
         r, h, foot = p["radius"], p["height"], p["foot"]
         z = [0.0, 0.3 * h, 0.65 * h, h]
         s = [foot, foot + 0.55 * (1 - foot), foot + 0.85 * (1 - foot), 1.0]
-        return hollow_lathe(CrossSection(r, r), z, s, wall=0.004, base=0.006)
+        return hollow_lathe(CrossSection(r, r), z, s, wall=WALL["bowl"], base=0.006)
     if c == "mug":
         return _mug(p["radius"], p["height"], p["handle"])
     if c == "tool":
@@ -167,7 +171,7 @@ def shape_geometry(shape: ShapeParams) -> tuple[MeshPart, list[Hull]]:
 
 def _mug(radius: float, height: float, reach: float) -> tuple[MeshPart, list[Hull]]:
     body, hulls = hollow_lathe(
-        CrossSection(radius, radius), [0.0, height], [1.0, 1.0], 0.0045, 0.006
+        CrossSection(radius, radius), [0.0, height], [1.0, 1.0], WALL["mug"], 0.006
     )
     angle = np.linspace(-np.pi / 2, np.pi / 2, 7)
     mid, half = 0.52 * height, 0.3 * height
@@ -269,7 +273,7 @@ def rim_grasps(shape: ShapeParams, count: int = 6) -> list[tuple[np.ndarray, np.
     between the jaws (half the height, at most 35 mm below it)."""
     if shape.category not in VESSELS:
         return []
-    wall = 0.0045 if shape.category == "mug" else 0.004
+    wall = WALL[shape.category]
     height, radius = shape["height"], shape["radius"]
     tcp = height - min(height / 2, 0.035)
     grasps = []

@@ -8,6 +8,7 @@ into the world with the body pose and project them into the camera.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from functools import cached_property
 from pathlib import Path
 from typing import Literal
 
@@ -109,7 +110,7 @@ class ObjectModel:
     extent: tuple[float, float, float] = (0.0, 0.0, 0.0)  # axis-aligned size in object frame (m)
     source: str = ""
 
-    @property
+    @cached_property  # read for every pool object at every reset: pools reach 10,000
     def graspable(self) -> bool:
         """Whether any resting pose has a ground-truth grasp (else: clutter only)."""
         return any(pose.grasps for pose in self.resting_poses)

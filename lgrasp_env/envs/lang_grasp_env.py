@@ -120,6 +120,7 @@ class LangGraspEnv(gym.Env):
         self._scene_renderer: Any = None
         self.scene: CompiledScene | None = None
         self.data = None
+        self._bound_model = None  # the model self.data belongs to
         self._done = True
 
     # -- helpers ---------------------------------------------------------------------------
@@ -146,7 +147,6 @@ class LangGraspEnv(gym.Env):
 
     # -- Gymnasium API ---------------------------------------------------------------------
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
-
         super().reset(seed=seed)
         rng = self.np_random
         self._timings = {}

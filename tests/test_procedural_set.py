@@ -64,7 +64,10 @@ def test_every_object_has_words_and_every_category_occurs():
         assert obj.colors[0] in obj.name and obj.name.endswith(
             draw_spec(0, int(obj.id[-5:])).shape.noun
         )
-        assert min(obj.resting_poses[0].grasps[0].opening, 0.073) <= 0.073
+        # The designed grasp fits the 2F-85 with its side gaps (85 mm - 2 x 6 mm).
+        assert 0.004 <= obj.resting_poses[0].grasps[0].opening <= 0.073
+        assert all(size > 0 for size in obj.extent) and 0.03 <= obj.mass <= 0.35
+        assert 0.6 <= obj.friction[0] <= 1.2
     assert len({o.name for o in objects}) > 300  # names are diverse enough for clutter
 
 

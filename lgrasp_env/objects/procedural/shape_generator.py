@@ -41,7 +41,6 @@ CATEGORY_WEIGHTS: dict[str, float] = {
 CATEGORIES = tuple(CATEGORY_WEIGHTS)
 TOOL_KINDS = ("hammer", "mallet", "brush")
 FRUIT_KINDS = ("apple", "orange", "lemon", "plum", "lime", "peach")
-MAX_GRASP_WIDTH = 0.070
 WALL = {"cup": 0.0065, "mug": 0.007, "bowl": 0.006}  # vessel wall thickness (m)
 
 
@@ -258,6 +257,9 @@ def design_grasp(
         return (0.0, 0.0, p["height"] - 0.02), (1.0, 0.0, 0.0), 2 * p["half_x"]
     if c == "tool":
         return (0.0, 0.0, p["head_z"] - 0.02), (1.0, 0.0, 0.0), 2 * p["head_x"]
+    if c in VESSELS:
+        centre, axis, opening = rim_grasps(shape, count=1)[0]
+        return tuple(float(v) for v in centre), tuple(float(v) for v in axis), float(opening)
     _, width, height = nominal_extent(shape)
     return (0.0, 0.0, height - 0.02), (0.0, 1.0, 0.0), width
 

@@ -9,8 +9,10 @@ reconfiguration without recompiling).
 Large pools (``procedural``, thousands of objects) compile *per episode*: robot + arena +
 only the episode's objects, from a kept MjSpec (~30 ms with MuJoCo's asset cache), so
 memory and compile time do not grow with the pool (a shared model would need every object
-built up front and thousands of hull meshes). The cost: a cached Single reset takes ~0.3 s
-instead of ~0.07 s with a shared model (compile, MjData, renderer upload, a new executor).
+built up front and thousands of hull meshes). Episode models pad their object meshes and
+textures to fixed slot counts, so the renderer keeps its GL context and re-uploads only the
+objects. Measured (README): a cached Single reset 0.17 s with 1,000 objects per episode
+against 0.10 s with 20 objects in one shared model; the compile (~50 ms) is most of the gap.
 """
 
 from __future__ import annotations

@@ -54,8 +54,9 @@ class MakeDatasetArgs:
     """Address of a running Ray cluster (``--out`` must then be on storage every node shares,
     with the project importable there); local Ray when unset."""
     object_set: str = "primitives"
-    """Object set the envs draw from (``primitives``, ``scanned``, ...) or a mixture for
-    training scenes, ``scanned:3+primitives:1`` (relative weights; a bare name weighs 1)."""
+    """Object set the envs draw from (``primitives``, ``scanned``, ``procedural``) or a
+    mixture for training scenes, ``scanned:3+procedural:1+primitives:1`` (relative weights; a
+    bare name weighs 1)."""
     test_object_set: str | None = None
     """Set of the test_seen / test_unseen scenes (default: the first set of ``object_set``)."""
     layout: Literal["sparse", "packed"] = "sparse"

@@ -111,7 +111,14 @@ class LangGraspEnv(gym.Env):
                 f"object ({len(self.object_pool)} objects, all clutter only)"
             )
 
-        self.builder = SceneBuilder(self.arena, self.object_pool)
+        materialize = None
+        if self.object_set.materialize is not None:
+            build = self.object_set.materialize
+
+            def materialize(obj):  # built on first use, with the same executability filter
+                return without_grasps_wider_than(build(obj), widest)
+
+        self.builder = SceneBuilder(self.arena, self.object_pool, materialize)
         self.observation_space = spaces.Dict(
             {
                 "rgb": spaces.Box(0, 255, (height, width, 3), np.uint8),
@@ -127,12 +134,22 @@ class LangGraspEnv(gym.Env):
         self._scene_renderer: Any = None
         self.scene: CompiledScene | None = None
         self.data = None
+        self._bound_model = None  # the model self.data belongs to
         self._done = True
 
     # -- helpers ---------------------------------------------------------------------------
     @property
     def image_size(self) -> tuple[int, int]:
         return self.arena.image_size
+
+    def _bind_model(self, model) -> None:
+        """Use ``model`` from now on: fresh MjData (the executor follows it), renderer assets."""
+        import mujoco
+
+        self.data = mujoco.MjData(model)
+        self._bound_model = model
+        if self._scene_renderer is not None:
+            self._scene_renderer.use_model(model, self.builder.fixed_assets)
 
     def _renderer(self):
         if self._scene_renderer is None:
@@ -144,8 +161,6 @@ class LangGraspEnv(gym.Env):
 
     # -- Gymnasium API ---------------------------------------------------------------------
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
-        import mujoco
-
         super().reset(seed=seed)
         rng = self.np_random
         self._timings = {}
@@ -155,7 +170,7 @@ class LangGraspEnv(gym.Env):
         count = int(rng.integers(low, high + 1))
         model = self.builder.model
         if self.data is None:
-            self.data = mujoco.MjData(model)
+            self._bind_model(model)
             self._nominal = NominalAppearance.read(model)
         self.randomization_draw = apply_randomization(model, self._nominal, self.randomization, rng)
         touching = 0.0 if self.scene_kind == "single" else 0.5
@@ -165,10 +180,20 @@ class LangGraspEnv(gym.Env):
                 objects = (graspable[int(rng.integers(len(graspable)))],)
             else:
                 objects = episodes.choose_objects(self.object_pool, count, rng)
-            self.scene = self.builder.activate(objects, self.data)
             try:
+                self.scene = self.builder.activate(objects, self.data)
+                if self.scene.model is not self._bound_model:  # compiled for this episode
+                    self._bind_model(self.scene.model)
+                if not any(inst.model.graspable for inst in self.scene.instances[:1]):
+                    # Built at first use, the drawn target kept no validated grasp.
+                    raise SceneError(f"{objects[0].id} has no validated grasp")
                 self.placements, settle_report = episodes.build_layout(
-                    model, self.data, self.scene, self.arena, rng, touching,
+                    self.scene.model,
+                    self.data,
+                    self.scene,
+                    self.arena,
+                    rng,
+                    touching,
                     layout=self.layout,
                 )
                 break

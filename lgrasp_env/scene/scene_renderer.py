@@ -18,18 +18,17 @@ class SceneRenderer:
     def __init__(self, model, height: int, width: int, max_geom: int = 2000):
         import mujoco
 
-        self.model = model
         self.height, self.width = height, width
+        self._max_geom = max_geom
         # The offscreen buffer is the model's offwidth x offheight (MuJoCo's default 640x480).
         self._gl_size = (
             max(width, int(model.vis.global_.offwidth)),
             max(height, int(model.vis.global_.offheight)),
         )
         self._gl = mujoco.GLContext(*self._gl_size)
-        self._gl.make_current()
-        self._context = mujoco.MjrContext(model, mujoco.mjtFontScale.mjFONTSCALE_150)
-        mujoco.mjr_setBuffer(mujoco.mjtFramebuffer.mjFB_OFFSCREEN, self._context)
-        self._scene = mujoco.MjvScene(model, maxgeom=max_geom)
+        self._context = None
+        self.model = model
+        self.use_model(model)
         self._option = mujoco.MjvOption()
         self._option.geomgroup[:] = VISIBLE_GROUPS
         self._option.sitegroup[:] = 0
@@ -37,6 +36,33 @@ class SceneRenderer:
         self._rect = mujoco.MjrRect(0, 0, width, height)
         self._rgb = np.empty((height, width, 3), dtype=np.uint8)
         self._depth = np.empty((height, width), dtype=np.float32)
+
+    def use_model(self, model, fixed_assets: tuple[int, int] | None = None) -> None:
+        """Draw ``model`` from now on (for envs that compile a model per episode).
+
+        ``fixed_assets = (meshes, textures)``: the first that many are the same as in the
+        current model and the asset counts match, so only the rest are re-uploaded into the
+        existing GL context; otherwise a new context uploads everything.
+        """
+        import mujoco
+
+        previous, self.model = self.model if self._context is not None else None, model
+        self._gl.make_current()
+        same_layout = previous is not None and all(
+            getattr(previous, n) == getattr(model, n) for n in ("nmesh", "ntex", "nhfield", "nskin")
+        )
+        if fixed_assets is not None and same_layout:
+            for mesh in range(fixed_assets[0], model.nmesh):
+                mujoco.mjr_uploadMesh(model, self._context, mesh)
+            for texture in range(fixed_assets[1], model.ntex):
+                mujoco.mjr_uploadTexture(model, self._context, texture)
+            self._scene = mujoco.MjvScene(model, maxgeom=self._max_geom)
+            return
+        if self._context is not None:
+            self._context.free()
+        self._context = mujoco.MjrContext(model, mujoco.mjtFontScale.mjFONTSCALE_150)
+        mujoco.mjr_setBuffer(mujoco.mjtFramebuffer.mjFB_OFFSCREEN, self._context)
+        self._scene = mujoco.MjvScene(model, maxgeom=self._max_geom)
 
     def _draw(self, data, camera) -> None:
         import mujoco

@@ -80,7 +80,8 @@ def test_record_video_writes_the_executed_motion(tmp_path):
 def test_rgb_array_renders_only_when_asked():
     """rgb_array grabs no motion frames in step (Gymnasium: render on render()); the frames
     rgb_array_list does grab are counted in info["timings"]["render"]."""
-    env = gym.make("LangGrasp-Single-v0", render_mode="rgb_array")
+    # Timings are opt-in (they would make info differ between identical runs).
+    env = gym.make("LangGrasp-Single-v0", render_mode="rgb_array", report_timings=True)
     obs, _ = env.reset(seed=0)
     policy = OraclePolicy()
     policy.reset(env)
@@ -95,7 +96,7 @@ def test_rgb_array_renders_only_when_asked():
     assert env.unwrapped.last_render_seconds > 0.0
     env.close()
 
-    env = gym.make("LangGrasp-Single-v0", render_mode="rgb_array_list")
+    env = gym.make("LangGrasp-Single-v0", render_mode="rgb_array_list", report_timings=True)
     obs, _ = env.reset(seed=0)
     policy.reset(env)
     _, _, _, _, step = env.step(policy.act(obs))

@@ -133,7 +133,7 @@ class EpisodeRunner:
             env = self.env(task)
             obs, info = env.reset(seed=task.seed)
         except Exception:  # noqa: BLE001  (an env bug must not end a 400-episode run)
-            self._envs.pop((task.env_id, task.object_set, task.object_split), None)
+            self._drop_env(task)
             return self._failed(record, ENV_ERROR, traceback.format_exc(), timings, start)
         timings["reset_s"] = time.perf_counter() - start
         record.update(
@@ -181,7 +181,7 @@ class EpisodeRunner:
                 record, INVALID_GRASP, f"{type(error).__name__}: {error}", timings, start
             )
         except Exception:  # noqa: BLE001
-            self._envs.pop((task.env_id, task.object_set, task.object_split), None)
+            self._drop_env(task)
             return self._failed(record, ENV_ERROR, traceback.format_exc(), timings, start)
 
         record.update(
@@ -209,6 +209,16 @@ class EpisodeRunner:
         timings["episode_s"] = time.perf_counter() - start
         record.update(success=False, failure_reason=reason, error=error, timings=timings)
         return record
+
+    def _drop_env(self, task: EpisodeTask) -> None:
+        """Forget an env that raised, closing it first: a renderer left to the garbage
+        collector frees its GL objects in whichever context is current, another env's."""
+        env = self._envs.pop((task.env_id, task.object_set, task.object_split), None)
+        if env is not None:
+            try:
+                env.close()
+            except Exception:  # noqa: BLE001  (a broken env may fail to close; it is dropped)
+                pass
 
     def close(self) -> None:
         for env in self._envs.values():

@@ -173,5 +173,20 @@ class SceneRenderer:
         return np.flipud(pixels).copy()
 
     def close(self) -> None:
-        self._context.free()
+        """Free the GL resources, in this renderer's own context: freeing an ``MjrContext``
+        while another env's GL context is current deletes *that* context's textures and
+        framebuffers (a dropped env's renderer used to break the next env's images)."""
+        if getattr(self, "_gl", None) is None:
+            return
+        self._gl.make_current()
+        if self._context is not None:
+            self._context.free()
+            self._context = None
         self._gl.free()
+        self._gl = None
+
+    def __del__(self) -> None:
+        try:
+            self.close()
+        except Exception:  # noqa: BLE001  (interpreter shutdown: GL may already be gone)
+            pass

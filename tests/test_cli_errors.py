@@ -60,9 +60,10 @@ def test_benchmark_config_error_is_one_line_exit_2_nothing_written(case: str, tm
 
 def test_benchmark_default_out_config_error_writes_no_runs_folder(tmp_path: Path):
     result = _run(["benchmarks.run", "--object-set", "scaned"], tmp_path)
-    _assert_one_line_exit_2(
-        result, "python -m benchmarks.run", "Valid choices: primitives, scanned"
-    )
+    from lgrasp_env.objects.object_set import object_set_names
+
+    choices = ", ".join(object_set_names())  # every registered set, procedural included
+    _assert_one_line_exit_2(result, "python -m benchmarks.run", f"Valid choices: {choices}")
     assert not (tmp_path / "runs").exists()
 
 

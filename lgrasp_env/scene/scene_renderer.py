@@ -64,7 +64,8 @@ class SceneRenderer:
         mujoco.mjr_setBuffer(mujoco.mjtFramebuffer.mjFB_OFFSCREEN, self._context)
         self._scene = mujoco.MjvScene(model, maxgeom=self._max_geom)
 
-    def _draw(self, data, camera) -> None:
+    def _draw(self, data, camera, rect=None, shadows: bool = True) -> None:
+        """Render ``camera``'s view into ``rect`` (default: the observation's) of the buffer."""
         import mujoco
 
         self._gl.make_current()
@@ -77,7 +78,13 @@ class SceneRenderer:
             mujoco.mjtCatBit.mjCAT_ALL,
             self._scene,
         )
-        mujoco.mjr_render(self._rect, self._scene, self._context)
+        shadow = mujoco.mjtRndFlag.mjRND_SHADOW
+        had_shadows = self._scene.flags[shadow]
+        self._scene.flags[shadow] = had_shadows and shadows
+        try:
+            mujoco.mjr_render(rect or self._rect, self._scene, self._context)
+        finally:
+            self._scene.flags[shadow] = had_shadows
 
     @staticmethod
     def _fixed_camera(model, name: str):
@@ -149,25 +156,9 @@ class SceneRenderer:
         camera.lookat[:] = [0.3, 0.0, 0.3]
         camera.distance, camera.azimuth, camera.elevation = distance, azimuth, -25.0
         rect = mujoco.MjrRect(0, 0, width, height)
-        self._gl.make_current()
-        mujoco.mjv_updateScene(
-            self.model,
-            data,
-            self._option,
-            self._perturb,
-            camera,
-            mujoco.mjtCatBit.mjCAT_ALL,
-            self._scene,
-        )
         # Shadows triple the cost of a frame under software GL (0.28 vs 0.10 s at 480x480);
         # this view is for people, so it goes without them. Observations keep theirs.
-        shadow = mujoco.mjtRndFlag.mjRND_SHADOW
-        had_shadows = self._scene.flags[shadow]
-        self._scene.flags[shadow] = False
-        try:
-            mujoco.mjr_render(rect, self._scene, self._context)
-        finally:
-            self._scene.flags[shadow] = had_shadows
+        self._draw(data, camera, rect, shadows=False)
         pixels = np.empty((height, width, 3), dtype=np.uint8)
         mujoco.mjr_readPixels(pixels, None, rect, self._context)
         return np.flipud(pixels).copy()

@@ -304,6 +304,8 @@ def test_bf16_training_learns_and_keeps_fp32_weights(dataset, encoder, tmp_path)
         losses = [float(r["train_loss"]) for r in csv.DictReader(f)]
     assert all(math.isfinite(v) for v in losses) and losses[1] < losses[0]
     state = torch.load(out / "last.pt", weights_only=False)
-    assert all(v.dtype == torch.float32 for v in state["state_dict"].values() if v.is_floating_point())
+    assert all(
+        v.dtype == torch.float32 for v in state["state_dict"].values() if v.is_floating_point()
+    )
     with pytest.raises(ValueError, match="precision must be fp32 or bf16"):
         _autocast(_cfg(dataset, out, precision="fp16"))

@@ -12,7 +12,6 @@ Prints a Markdown table and writes ``--out`` (JSON) when given.
 
 from __future__ import annotations
 
-import dataclasses
 import json
 import time
 from dataclasses import dataclass
@@ -73,8 +72,8 @@ def score_split(policy, data: Path, split: str, cfg: ScoreConfig) -> dict[str, f
     if cfg.max_samples is not None:
         dataset = Subset(dataset, range(min(cfg.max_samples, len(dataset))))  # type: ignore[assignment]
     loader = DataLoader(dataset, cfg.batch_size, collate_fn=collate_grasp_samples)
-    strict = dataclasses.replace(policy.decode, fallback_to_argmax=False)
-    fallback = dataclasses.replace(policy.decode, fallback_to_argmax=True)
+    # The policy's strict decoding (peaks above threshold) and its best-pixel fallback.
+    strict, fallback = policy.decode, policy.fallback
     hits, hits_pixel, hits_fallback, total = 0, 0, 0, 0
     for batch in tqdm(loader, desc=f"{policy.name} {split}", leave=False):
         with torch.no_grad():

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 from typing import Literal
 
 import numpy as np
@@ -105,7 +105,6 @@ def sample_placements(
     # Largest footprints first: greedy packing fails far less often that way.
     for index in sorted(range(len(objects)), key=lambda i: -radii[i]):
         obj, pose_index, radius = objects[index], pose_indices[index], radii[index]
-        pose = obj.resting_poses[pose_index]
         if radius > min(hx, hy):
             raise SceneError(f"object {obj.id!r} (footprint radius {radius:.3f} m) does not fit")
         placements = list(placed.values())
@@ -129,22 +128,22 @@ def sample_placements(
                 break
         else:
             raise SceneError(f"could not place object {obj.id!r} without overlap")
-        yaw_quat = (math.cos(yaw / 2), 0.0, 0.0, math.sin(yaw / 2))
-        quat = quat_multiply(yaw_quat, pose.quat)
-        z = pose.height + 0.002  # a hair above the table; the settle step drops it
-        placed[index] = Placement(
-            pose_index,
-            (x, y, z),
-            tuple(quat / np.linalg.norm(quat)),
-            radius,  # type: ignore[arg-type]
-        )
-    placements = [placed[i] for i in range(len(objects))]
-    return placements
+        placed[index] = _placement(obj, pose_index, x, y, yaw, radius)
+    return [placed[i] for i in range(len(objects))]
 
 
 def _placement(
-    obj: ObjectModel, pose_index: int, x: float, y: float, yaw: float, radius: float
+    obj: ObjectModel,
+    pose_index: int,
+    x: float,
+    y: float,
+    yaw: float,
+    radius: float,
+    polygon: np.ndarray | None = None,
 ) -> Placement:
+    """The pose for ``obj`` in resting pose ``pose_index`` at (x, y), turned by ``yaw``."""
+    from lgrasp_env.scene.object_footprint import edge_normals
+
     pose = obj.resting_poses[pose_index]
     yaw_quat = (math.cos(yaw / 2), 0.0, 0.0, math.sin(yaw / 2))
     quat = quat_multiply(yaw_quat, pose.quat)
@@ -152,8 +151,10 @@ def _placement(
     return Placement(
         pose_index,
         (x, y, z),
-        tuple(quat / np.linalg.norm(quat)),
-        radius,  # type: ignore[arg-type]
+        tuple(quat / np.linalg.norm(quat)),  # type: ignore[arg-type]
+        radius,
+        polygon,
+        None if polygon is None else edge_normals(polygon),
     )
 
 
@@ -166,12 +167,7 @@ def _sample_hull_placements(
     max_tries: int,
 ) -> list[Placement]:
     """``sample_placements`` with convex footprint polygons (see there)."""
-    from lgrasp_env.scene.object_footprint import (
-        FootprintCollider,
-        edge_normals,
-        footprint,
-        rotate_2d,
-    )
+    from lgrasp_env.scene.object_footprint import FootprintCollider, footprint, rotate_2d
 
     cx, cy = arena.workspace_center
     hx, hy = arena.workspace_half_size
@@ -214,13 +210,9 @@ def _sample_hull_placements(
                 and y + high[1] <= cy + hy
             )
             if inside and not collider.hits(np.array([x, y])):
-                placement = _placement(obj, pose_indices[index], x, y, yaw, 0.0)
-                polygon = shape + (x, y)
-                placed[index] = replace(
-                    placement,
-                    radius=float(np.max(np.linalg.norm(shape, axis=1))),
-                    footprint=polygon,
-                    footprint_normals=edge_normals(polygon),
+                radius = float(np.max(np.linalg.norm(shape, axis=1)))
+                placed[index] = _placement(
+                    obj, pose_indices[index], x, y, yaw, radius, shape + (x, y)
                 )
                 break
         else:

@@ -21,6 +21,7 @@ from typing import Any, Literal
 import numpy as np
 
 from benchmarks.scene_workers import SceneExecutor, SceneTask
+from lgrasp_env.cli_errors import ConfigError, exit_on_config_error
 from lgrasp_env.datasets import (
     ObjectMixture,
     append_manifest,
@@ -155,13 +156,13 @@ def make_dataset(args: MakeDatasetArgs) -> dict[str, Any]:
     if args.backend not in BACKENDS:
         raise UnknownNameError("backend", args.backend, BACKENDS)
     if args.workers < 1 or args.samples < 1 or args.shard_size < 1:
-        raise ValueError(
+        raise ConfigError(
             f"workers, samples, shard_size must be >= 1: {args.workers}, "
             f"{args.samples}, {args.shard_size}"
         )
     fractions = (args.single_fraction, args.test_seen_fraction, args.test_unseen_fraction)
     if min(fractions) < 0 or args.single_fraction > 1 or sum(fractions[1:]) > 1:
-        raise ValueError(
+        raise ConfigError(
             "fractions must lie in [0, 1] with test_seen + test_unseen <= 1, got single "
             f"{fractions[0]}, test_seen {fractions[1]}, test_unseen {fractions[2]}"
         )
@@ -217,10 +218,18 @@ def make_dataset(args: MakeDatasetArgs) -> dict[str, Any]:
     }
 
 
+PROG = "python -m benchmarks.make_dataset"
+
+
 def main() -> None:
     import tyro
 
-    print(json.dumps(make_dataset(tyro.cli(MakeDatasetArgs))))
+    args = tyro.cli(MakeDatasetArgs, prog=PROG)
+    # Bad settings (unknown set, weights, counts, a resume with other settings) end with one
+    # line and exit status 2, as benchmarks.run does; LGRASP_TRACEBACK=1 shows the traceback.
+    with exit_on_config_error(PROG):
+        summary = make_dataset(args)
+    print(json.dumps(summary))
 
 
 if __name__ == "__main__":

@@ -101,3 +101,17 @@ def test_train_help_is_fast_names_the_module_and_the_first_step(tmp_path: Path):
     env = dict(os.environ, PYTHONPATH=str(ROOT))
     out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True)
     assert out.stdout.strip() == "False", out.stderr
+
+
+@pytest.mark.parametrize(
+    ("args", "text"),
+    [
+        (["--object-set", "scanned:0+primitives"], "weight of 'scanned' must be > 0, got 0.0"),
+        (["--object-set", "scaned+primitives"], "Did you mean 'scanned'?"),
+        (["--object-set", "primitives", "--workers", "0"], "workers, samples, shard_size"),
+    ],
+)
+def test_make_dataset_config_errors_are_one_line_exit_2(tmp_path: Path, args, text):
+    result = _run(["benchmarks.make_dataset", "--out", "data", *args], tmp_path)
+    _assert_one_line_exit_2(result, "python -m benchmarks.make_dataset", text)
+    assert list(tmp_path.iterdir()) == []  # nothing written

@@ -15,6 +15,7 @@ import math
 from dataclasses import dataclass
 from functools import lru_cache
 
+from lgrasp_env.cli_errors import ConfigError
 from lgrasp_env.exceptions import UnknownNameError
 from lgrasp_env.objects.object_model import ObjectModel
 from lgrasp_env.objects.object_set import ObjectSet, load_object_set, object_set_names
@@ -38,13 +39,13 @@ class ObjectMixture:
             try:
                 weight = float(weight_text) if weight_text else 1.0
             except ValueError:
-                raise ValueError(
+                raise ConfigError(
                     f"object_set: weight of {name!r} must be a number > 0, got {weight_text!r}"
                 ) from None
             if not math.isfinite(weight) or weight <= 0:
-                raise ValueError(f"object_set: weight of {name!r} must be > 0, got {weight}")
+                raise ConfigError(f"object_set: weight of {name!r} must be > 0, got {weight}")
             if name in dict(components):
-                raise ValueError(f"object_set: {name!r} is named twice in {text!r}")
+                raise ConfigError(f"object_set: {name!r} is named twice in {text!r}")
             components.append((name, weight))
         test = components[0][0] if test_set is None else test_set
         if test not in names:

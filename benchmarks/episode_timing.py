@@ -29,6 +29,8 @@ class Args:
     """Object set."""
     max_texture_size: int | None = None
     """Cap object textures to this side (px; the env argument); default: as they are."""
+    layout: str | None = None
+    """The envs' ``layout`` (``sparse``, ``packed``); default: each id's own."""
 
 
 def _raw_cost(env, data, physics_steps: int, renders: int) -> tuple[float, float, float]:
@@ -82,6 +84,7 @@ def main(args: Args) -> None:
             object_set=args.object_set,
             report_timings=True,
             max_texture_size=args.max_texture_size,
+            **({} if args.layout is None else {"layout": args.layout}),
         )
         policy = OraclePolicy()
         rows = []

@@ -53,13 +53,13 @@ def textured_cube(folder: Path, name: str, seed: int) -> ObjectModel:
     )
 
 
-def overhead_view(model, object_id: str, deferred=()) -> np.ndarray:
+def overhead_view(model, object_id: str, deferred=(), meshes=()) -> np.ndarray:
     """RGB of the overhead camera with ``object_id`` on the workspace centre."""
     data = mujoco.MjData(model)
     address = model.jnt_qposadr[model.joint(f"object/{object_id}/joint").id]
     data.qpos[address : address + 7] = (0.5, 0.0, HALF, 1.0, 0.0, 0.0, 0.0)
     mujoco.mj_forward(model, data)
-    renderer = SceneRenderer(model, 96, 96, deferred_textures=deferred)
+    renderer = SceneRenderer(model, 96, 96, deferred_textures=deferred, deferred_meshes=meshes)
     try:
         return renderer.rgbd(data, "overhead")[0]
     finally:
@@ -81,23 +81,25 @@ def test_shared_model_holds_placeholders_and_renders_the_images(cubes, monkeypat
         assert builder.model.tex_height[texture.index] == 1
 
     # The same scene compiled with its textures in the model: what -v0 rendered before.
-    def with_images(spec, body, obj, prefix, max_texture_size=None, placeholder=False):
-        object_model.add_object_to_body(spec, body, obj, prefix, max_texture_size, False)
+    def with_images(spec, body, obj, prefix, max_texture_size=None, texture=False, mesh=False):
+        object_model.add_object_to_body(spec, body, obj, prefix, max_texture_size, False, mesh)
 
     monkeypatch.setattr(scene_builder, "add_object_to_body", with_images)
     reference = SceneBuilder(ArenaConfig(), cubes, compile_per_episode=False)
     assert reference.model.tex_width[deferred[1].index] == 64
 
     for cube in cubes:
-        expected = overhead_view(reference.model, cube.id)
-        assert np.array_equal(overhead_view(builder.model, cube.id, deferred), expected)
+        expected = overhead_view(reference.model, cube.id, meshes=reference.deferred_meshes)
+        meshes = builder.deferred_meshes
+        assert np.array_equal(overhead_view(builder.model, cube.id, deferred, meshes), expected)
         # Without the upload the cube is drawn white: the test sees the texture.
-        assert not np.array_equal(overhead_view(builder.model, cube.id), expected)
+        assert not np.array_equal(overhead_view(builder.model, cube.id, (), meshes), expected)
 
 
 def test_per_episode_builders_defer_nothing(cubes):
     builder = SceneBuilder(ArenaConfig(), cubes, compile_per_episode=True)
     assert builder.deferred_textures == ()
+    assert builder.deferred_meshes == ()
 
 
 def test_bad_deferred_texture_indices_are_named(cubes):

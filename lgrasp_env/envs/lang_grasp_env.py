@@ -181,6 +181,7 @@ class LangGraspEnv(gym.Env):
                 height,
                 width,
                 deferred_textures=self.builder.deferred_textures,
+                deferred_meshes=self.builder.deferred_meshes,
             )
         return self._scene_renderer
 

@@ -133,13 +133,15 @@ def add_object_to_body(
     prefix: str,
     max_texture_size: int | None = None,
     placeholder_texture: bool = False,
+    placeholder_mesh: bool = False,
 ) -> None:
     """Add ``obj``'s assets and geoms to ``body`` of ``spec`` (a ``mujoco.MjSpec``).
 
     Asset and geom names are prefixed with ``prefix`` so several instances can coexist.
     ``max_texture_size`` caps the texture's sides (see ``texture_loading``; None: as is).
     ``placeholder_texture``: a 1×1 texture named ``{prefix}texture`` stands in for the image,
-    which the renderer uploads itself (``scene.deferred_textures``).
+    which the renderer uploads itself (``scene.deferred_textures``). ``placeholder_mesh``: the
+    visual mesh ``{prefix}visual`` is a placeholder too (``scene.deferred_meshes``).
     """
     import mujoco
 
@@ -193,7 +195,12 @@ def add_object_to_body(
 
     if mesh_visual:
         visual_mesh_name = f"{prefix}visual"
-        spec.add_mesh(name=visual_mesh_name, file=str(obj.visual.mesh_file))
+        if placeholder_mesh:
+            from lgrasp_env.scene.deferred_meshes import add_placeholder_mesh
+
+            add_placeholder_mesh(spec, visual_mesh_name)
+        else:
+            spec.add_mesh(name=visual_mesh_name, file=str(obj.visual.mesh_file))
         body.add_geom(
             name=f"{prefix}visual",
             type=mujoco.mjtGeom.mjGEOM_MESH,

@@ -30,6 +30,7 @@ from lgrasp_env.objects.object_model import ObjectModel, add_object_to_body
 from lgrasp_env.robots import kinova_gen3_constants as gen3
 from lgrasp_env.scene.arena import add_arena
 from lgrasp_env.scene.arena_config import ArenaConfig
+from lgrasp_env.scene.deferred_meshes import DeferredMesh, restore_mesh_geoms
 from lgrasp_env.scene.deferred_textures import DeferredTexture
 from lgrasp_env.scene.one_time_compile import compile_without_asset_cache, release_free_heap
 
@@ -80,8 +81,9 @@ class SceneBuilder:
     ``compile_per_episode`` defaults to True for pools larger than ``MAX_SHARED_POOL`` or
     with a ``materialize`` hook. ``model`` is the current episode's model (before the first
     ``activate`` of a per-episode builder: robot + arena alone). The shared model's object
-    textures are 1×1 placeholders whose images a renderer uploads (``deferred_textures``,
-    see ``scene.deferred_textures``); per-episode models hold their textures.
+    textures are 1×1 placeholders and its visual meshes tetrahedra, which a renderer replaces
+    with the real ones (``deferred_textures``, ``deferred_meshes``; see
+    ``scene.deferred_textures``, ``scene.deferred_meshes``); per-episode models hold them.
     """
 
     def __init__(
@@ -119,6 +121,7 @@ class SceneBuilder:
             self.fixed_assets = (self.model.nmesh, self.model.ntex)
             self._mesh_slots, self._texture_slots = 64, 8
             self.deferred_textures: tuple[DeferredTexture, ...] = ()
+            self.deferred_meshes: tuple[DeferredMesh, ...] = ()
             return
         self.fixed_assets = None  # one model: nothing is re-uploaded
         if materialize is not None:
@@ -129,7 +132,9 @@ class SceneBuilder:
                 name=f"object/{obj.id}", pos=list(parking_position(index))
             )
             body.add_freejoint(name=f"object/{obj.id}/joint")
-            add_object_to_body(spec, body, obj, f"object/{obj.id}/", self.max_texture_size, True)
+            add_object_to_body(
+                spec, body, obj, f"object/{obj.id}/", self.max_texture_size, True, True
+            )
         self._add_keyframes(spec, len(self.objects))
         self.model = compile_without_asset_cache(spec)
         # The textures are 1x1 placeholders here; the renderer uploads the images itself.
@@ -142,6 +147,17 @@ class SceneBuilder:
             for obj in self.objects
             if obj.visual.texture_file is not None
         )
+        # So are the visual meshes; their geoms get the real meshes' compiled pose and bounds.
+        self.deferred_meshes = tuple(
+            DeferredMesh(
+                self.model.mesh(f"object/{obj.id}/visual").id,
+                self.model.geom(f"object/{obj.id}/visual").id,
+                Path(obj.visual.mesh_file),
+            )
+            for obj in self.objects
+            if obj.visual.mesh_file is not None
+        )
+        restore_mesh_geoms(self.model, self.deferred_meshes)
         # The spec is not kept: its decoded meshes and textures would double the model's
         # memory (~200 MB for the scanned set), and a shared model is never recompiled.
         self.spec = None

@@ -10,6 +10,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from lgrasp_env.scene.deferred_meshes import DeferredMesh, upload_deferred_meshes
 from lgrasp_env.scene.deferred_textures import DeferredTexture, upload_deferred_textures
 
 # Visible geom groups: 0-2 (visual); 3 = collision hulls, 4-5 = sites and markers are hidden.
@@ -77,15 +78,16 @@ class SceneRenderer:
         width: int,
         max_geom: int = 2000,
         deferred_textures: Sequence[DeferredTexture] = (),
+        deferred_meshes: Sequence[DeferredMesh] = (),
     ):
-        """``deferred_textures``: ``model``'s placeholder textures and their images (a shared
-        ``SceneBuilder``'s ``deferred_textures``), uploaded whenever a GL context is made for
-        ``model``."""
+        """``deferred_textures`` / ``deferred_meshes``: ``model``'s placeholder textures and
+        visual meshes with their real files (a shared ``SceneBuilder``'s fields of those
+        names), uploaded whenever a GL context is made for ``model``."""
         import mujoco
 
         self.height, self.width = height, width
         self._max_geom = max_geom
-        self._deferred = (model, tuple(deferred_textures))
+        self._deferred = (model, tuple(deferred_textures), tuple(deferred_meshes))
         # The offscreen buffer is the model's offwidth x offheight (MuJoCo's default 640x480).
         self._gl_size = (
             max(width, int(model.vis.global_.offwidth)),
@@ -133,6 +135,7 @@ class SceneRenderer:
         self._context = mujoco.MjrContext(model, mujoco.mjtFontScale.mjFONTSCALE_150)
         if model is self._deferred[0]:
             upload_deferred_textures(model, self._context, self._deferred[1])
+            upload_deferred_meshes(model, self._context, self._deferred[2])
         mujoco.mjr_setBuffer(mujoco.mjtFramebuffer.mjFB_OFFSCREEN, self._context)
         self._scene = mujoco.MjvScene(model, maxgeom=self._max_geom)
 

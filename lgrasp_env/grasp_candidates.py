@@ -14,6 +14,7 @@ from lgrasp_env.grasp_projection import LiftedGrasp, label_to_world, lift_rectan
 from lgrasp_env.objects.object_model import GraspLabel
 from lgrasp_env.robots import robotiq_2f85_constants as f85
 from lgrasp_env.scene.scene_builder import CompiledScene, ObjectInstance
+from lgrasp_env.scene.visual_mesh_rays import VisualMeshRays
 
 MAX_AXIS_TILT = 0.26  # |z| of the closing axis: about 15° from horizontal for a top-down pick
 FINGER_THICKNESS = 0.024  # finger (pad + follower link) footprint along the closing axis (m)
@@ -34,20 +35,36 @@ class GraspCandidate:
     score: float  # lower is better
 
 
-def _ray_hit_height(model, data, xy: np.ndarray, top: float) -> tuple[float, int]:
-    """Height of the first surface below (x, y) and the body hit (-1: nothing)."""
+def _ray_hit_heights(
+    model, data, xy: np.ndarray, top: float, rays: VisualMeshRays | None = None
+) -> tuple[np.ndarray, np.ndarray]:
+    """Height of the first visible surface below each (x, y) row and the body hit (-inf, -1:
+    nothing); ``rays``: the scene's caster when the model's visual meshes are placeholders."""
     import mujoco
 
-    geom = np.array([-1], dtype=np.int32)
-    start = np.array([xy[0], xy[1], top])
-    distance = mujoco.mj_ray(model, data, start, np.array([0.0, 0.0, -1.0]), None, 1, -1, geom)
-    if distance < 0 or geom[0] < 0:
-        return -np.inf, -1
-    return top - distance, int(model.geom_bodyid[geom[0]])
+    starts = np.column_stack([xy, np.full(len(xy), top)])
+    down = np.array([0.0, 0.0, -1.0])
+    if rays is not None:
+        distances, hits = rays.cast_many(model, data, starts, down)
+    else:
+        distances, hits = np.empty(len(starts)), np.empty(len(starts), dtype=np.int64)
+        geom = np.array([-1], dtype=np.int32)
+        for k, start in enumerate(starts):
+            distances[k] = mujoco.mj_ray(model, data, start, down, None, 1, -1, geom)
+            hits[k] = geom[0]
+    missed = (distances < 0) | (hits < 0)
+    heights = np.where(missed, -np.inf, top - distances)
+    bodies = np.where(missed, -1, model.geom_bodyid[np.maximum(hits, 0)])
+    return heights, bodies
 
 
 def fingers_clear(
-    model, data, lifted: LiftedGrasp, opening_margin: float, target_body: int
+    model,
+    data,
+    lifted: LiftedGrasp,
+    opening_margin: float,
+    target_body: int,
+    rays: VisualMeshRays | None = None,
 ) -> bool:
     """True if both fingers and the palm can descend to ``lifted.pose`` without landing on
     anything (the target included, which would mean the opening is too small)."""
@@ -58,21 +75,25 @@ def fingers_clear(
     if half_open - lifted.opening / 2 < MIN_SIDE_GAP:
         return False  # too wide for the open gripper to come down around it reliably
     top = 1.0
-    for side in (-1.0, 1.0):
-        for along in half_open + np.linspace(FINGER_CLEARANCE / 2, FINGER_THICKNESS, 4):
-            for offset in (-0.013, 0.0, 0.013):
-                xy = (centre + side * along * closing + offset * across)[:2]
-                height, body = _ray_hit_height(model, data, xy, top)
-                # The table (world body) is kept clear by the IK limit and MIN_TCP_HEIGHT.
-                if body > 0 and height > bottom + 0.002:
-                    return False
+    fingers = [
+        (centre + side * along * closing + offset * across)[:2]
+        for side in (-1.0, 1.0)
+        for along in half_open + np.linspace(FINGER_CLEARANCE / 2, FINGER_THICKNESS, 4)
+        for offset in (-0.013, 0.0, 0.013)
+    ]
+    palm = [
+        centre[:2] + PALM_RADIUS * np.array([np.cos(angle), np.sin(angle)])
+        for angle in np.linspace(0, 2 * np.pi, 8, endpoint=False)
+    ]
+    # All 32 rays in one batch (the answer is the same as casting them one by one and
+    # stopping at the first blocked one).
+    heights, bodies = _ray_hit_heights(model, data, np.array(fingers + palm), top, rays)
+    n = len(fingers)
+    # The table (world body) is kept clear by the IK limit and MIN_TCP_HEIGHT.
+    if np.any((bodies[:n] > 0) & (heights[:n] > bottom + 0.002)):
+        return False
     palm_bottom = centre[2] + PALM_ABOVE_TCP
-    for angle in np.linspace(0, 2 * np.pi, 8, endpoint=False):
-        xy = centre[:2] + PALM_RADIUS * np.array([np.cos(angle), np.sin(angle)])
-        height, body = _ray_hit_height(model, data, xy, top)
-        if height > palm_bottom and body != target_body:
-            return False
-    return True
+    return not np.any((heights[n:] > palm_bottom) & (bodies[n:] != target_body))
 
 
 def grasp_candidates(
@@ -82,6 +103,7 @@ def grasp_candidates(
     camera: CameraModel,
     depth: np.ndarray,
     opening_margin: float,
+    rays: VisualMeshRays | None = None,
 ) -> list[GraspCandidate]:
     """The object's labels that a top-down pick can execute now, best first."""
     position = data.xpos[instance.body_id].copy()
@@ -97,7 +119,7 @@ def grasp_candidates(
             if not (0 <= rectangle.x < camera.width and 0 <= rectangle.y < camera.height):
                 continue
             lifted = lift_rectangle(rectangle, depth, camera)
-            clear = fingers_clear(model, data, lifted, opening_margin, instance.body_id)
+            clear = fingers_clear(model, data, lifted, opening_margin, instance.body_id, rays)
             score = float(np.linalg.norm((centre - com)[:2])) + abs(float(axis[2]))
             candidates.append(GraspCandidate(label, centre, axis, rectangle, lifted, clear, score))
     # Labels of every resting pose are tried (settling can tip an object into a neighbouring
@@ -110,7 +132,7 @@ def scene_candidates(
     model, data, scene: CompiledScene, camera: CameraModel, depth: np.ndarray, margin: float
 ) -> dict[str, list[GraspCandidate]]:
     return {
-        inst.instance: grasp_candidates(model, data, inst, camera, depth, margin)
+        inst.instance: grasp_candidates(model, data, inst, camera, depth, margin, scene.rays)
         for inst in scene.instances
         if inst.model.graspable
     }

@@ -7,7 +7,9 @@ tetrahedron per visual mesh, its geom given the pose, size and bounds MuJoCo com
 real mesh, and the renderer uploads each real mesh into its GL context from a throwaway model
 that holds it at the same index, freed right after. The GL buffers are those ``MjrContext``
 would have made from the full model (the same compiled mesh, the same ``mjr_uploadMesh``),
-so observations stay bit-identical.
+so observations stay bit-identical. ``mj_ray`` is the one other reader of visual meshes (the
+scanned objects' collision hulls are invisible to it): ``VisualMeshRays`` answers rays on such
+a model with the real meshes, loaded one object at a time from a binary copy in the cache.
 
 A consequence for users: ``env.unwrapped.builder.model``'s visual meshes are placeholders,
 so a ``mujoco.Renderer`` of their own draws tetrahedra where the objects are (collision
@@ -17,9 +19,12 @@ scene as the env does.
 
 from __future__ import annotations
 
+import hashlib
 import math
+import os
 from collections.abc import Sequence
 from dataclasses import dataclass
+from functools import lru_cache
 from pathlib import Path
 
 import numpy as np
@@ -61,15 +66,51 @@ def add_placeholder_mesh(spec, name: str) -> None:
     )
 
 
-def _single_mesh_model(mesh: DeferredMesh, placeholders_before: bool):
-    """A model with the real mesh at ``mesh.index`` (placeholders before it, or at index 0)
-    and one geom drawing it, with the identity pose an object's visual geom has."""
+def single_mesh_model(path: Path):
+    """A model holding only the mesh at ``path`` (index 0) and one static geom drawing it with
+    an object visual geom's identity pose; loaded from a binary copy in the cache when one
+    exists (milliseconds, against ~0.1 s to parse a 16k-vertex OBJ), else compiled and saved."""
+    import mujoco
+
+    cached = _binary_path(path)
+    if cached.is_file():
+        try:
+            return mujoco.MjModel.from_binary_path(str(cached))
+        except Exception:  # a damaged copy: rebuild it below
+            cached.unlink(missing_ok=True)
+    model = _compile_single_mesh(path, 0)
+    partial = cached.with_name(f"{cached.stem}.{os.getpid()}.tmp")
+    mujoco.mj_saveModel(model, str(partial), None)
+    partial.replace(cached)  # atomic: concurrent workers never read half a file
+    return model
+
+
+def _binary_path(path: Path) -> Path:
+    stat = Path(path).stat()
+    return _binary_path_of(str(path), stat.st_size, stat.st_mtime_ns)
+
+
+@lru_cache(maxsize=4096)
+def _binary_path_of(path: str, size: int, mtime_ns: int) -> Path:
+    """The cache file of the mesh at ``path`` (by content; hashed once per file version)."""
+    import mujoco
+
+    from lgrasp_env.paths import cache_dir
+
+    digest = hashlib.sha256(Path(path).read_bytes()).hexdigest()[:24]
+    folder = cache_dir() / "visual_meshes"
+    folder.mkdir(parents=True, exist_ok=True)
+    return folder / f"{digest}-mujoco{mujoco.__version__}.mjb"
+
+
+def _compile_single_mesh(path: Path, index: int):
+    """The mesh at ``path`` as mesh ``index`` (placeholders before it) of a one-geom model."""
     import mujoco
 
     spec = mujoco.MjSpec()
-    for i in range(mesh.index if placeholders_before else 0):
+    for i in range(index):
         add_placeholder_mesh(spec, f"before_{i}")
-    spec.add_mesh(name="visual", file=str(mesh.path))
+    spec.add_mesh(name="visual", file=str(path))
     spec.worldbody.add_geom(
         type=mujoco.mjtGeom.mjGEOM_MESH, meshname="visual", contype=0, conaffinity=0
     )
@@ -77,19 +118,23 @@ def _single_mesh_model(mesh: DeferredMesh, placeholders_before: bool):
 
 
 def restore_mesh_geoms(model, meshes: Sequence[DeferredMesh]) -> None:
-    """Give each placeholder's geom in ``model`` the fields the real mesh compiles to, then
-    recompute what the compiler derives from geom bounds (``stat.center``, ``stat.extent``,
-    which set the cameras' clip planes, ``stat.meansize``, rotational ``dof_length``)."""
+    """Give each placeholder's geom in ``model`` the fields the real mesh compiles to, make
+    the placeholder itself invisible to ``mj_ray`` (its vertices collapse to one point, so
+    rays see the real mesh through ``VisualMeshRays`` only), then recompute what the compiler
+    derives from geom bounds (``stat.center``, ``stat.extent``, which set the cameras' clip
+    planes, ``stat.meansize``, rotational ``dof_length``)."""
     import mujoco
 
     if not meshes:
         return
     for mesh in meshes:
         _check_index(model, mesh)
-        single = _single_mesh_model(mesh, placeholders_before=False)
+        single = single_mesh_model(mesh.path)
         for field in MESH_GEOM_FIELDS:
             getattr(model, field)[mesh.geom] = getattr(single, field)[0]
         del single
+        start = int(model.mesh_vertadr[mesh.index])
+        model.mesh_vert[start : start + int(model.mesh_vertnum[mesh.index])] = 0.0
     data = mujoco.MjData(model)
     mujoco.mj_setConst(model, data)  # dof_length and the rest derived at qpos0
     set_statistics(model, data)
@@ -103,7 +148,7 @@ def upload_deferred_meshes(model, context, meshes: Sequence[DeferredMesh]) -> No
 
     for mesh in meshes:
         _check_index(model, mesh)
-        single = _single_mesh_model(mesh, placeholders_before=True)
+        single = _compile_single_mesh(mesh.path, mesh.index)
         mujoco.mjr_uploadMesh(single, context, mesh.index)
         del single
     if meshes:

@@ -33,6 +33,7 @@ from lgrasp_env.scene.arena_config import ArenaConfig
 from lgrasp_env.scene.deferred_meshes import DeferredMesh, restore_mesh_geoms
 from lgrasp_env.scene.deferred_textures import DeferredTexture
 from lgrasp_env.scene.one_time_compile import compile_without_asset_cache, release_free_heap
+from lgrasp_env.scene.visual_mesh_rays import VisualMeshRays
 
 PARKING_ORIGIN = (6.0, 6.0, 0.5)  # far from the table and from every camera
 PARKING_SPACING = 0.5
@@ -61,6 +62,9 @@ class ObjectInstance:
 class CompiledScene:
     model: object  # mujoco.MjModel, shared by every scene of the env
     instances: tuple[ObjectInstance, ...]
+    # Ray casts that see the real visual meshes of a model holding placeholders (None: the
+    # model holds them; cast with mj_ray directly).
+    rays: VisualMeshRays | None = None
 
     def instance(self, name: str) -> ObjectInstance:
         for inst in self.instances:
@@ -122,6 +126,7 @@ class SceneBuilder:
             self._mesh_slots, self._texture_slots = 64, 8
             self.deferred_textures: tuple[DeferredTexture, ...] = ()
             self.deferred_meshes: tuple[DeferredMesh, ...] = ()
+            self.visual_mesh_rays: VisualMeshRays | None = None
             return
         self.fixed_assets = None  # one model: nothing is re-uploaded
         if materialize is not None:
@@ -158,6 +163,9 @@ class SceneBuilder:
             if obj.visual.mesh_file is not None
         )
         restore_mesh_geoms(self.model, self.deferred_meshes)
+        self.visual_mesh_rays = (
+            VisualMeshRays(self.deferred_meshes) if self.deferred_meshes else None
+        )
         # The spec is not kept: its decoded meshes and textures would double the model's
         # memory (~200 MB for the scanned set), and a shared model is never recompiled.
         self.spec = None
@@ -229,7 +237,7 @@ class SceneBuilder:
             )
             for i, obj in enumerate(objects)
         )
-        return CompiledScene(model, instances)
+        return CompiledScene(model, instances, self.visual_mesh_rays)
 
     def _compile_episode(self, objects: Sequence[ObjectModel]) -> CompiledScene:
         built = [self._built_object(o) for o in objects]

@@ -49,26 +49,29 @@ class VisualMeshRays:
 
         starts = np.asarray(starts, dtype=np.float64)
         direction = np.asarray(direction, dtype=np.float64)
-        near = self._candidates(model, data, starts, direction)
+        rows, cols = np.nonzero(self._candidates(model, data, starts, direction))
+        # Each mesh a ray may hit: loaded once per call and put at the model's geom pose.
+        posed = {}
+        for i in np.unique(cols).tolist():
+            mesh = self.meshes[i]
+            single, single_data = self._one_mesh(mesh)
+            single_data.geom_xpos[0] = data.geom_xpos[mesh.geom]
+            single_data.geom_xmat[0] = data.geom_xmat[mesh.geom]
+            posed[i] = (single, single_data, mesh.geom)
         distances = np.empty(len(starts))
         hits = np.empty(len(starts), dtype=np.int64)
         geom = np.array([-1], dtype=np.int32)
         for k, start in enumerate(starts):
-            best = float(mujoco.mj_ray(model, data, start, direction, None, 1, -1, geom))
-            best_geom = int(geom[0])
-            for i in np.flatnonzero(near[k]):
-                mesh = self.meshes[i]
-                single, single_data = self._one_mesh(mesh)
-                single_data.geom_xpos[0] = data.geom_xpos[mesh.geom]
-                single_data.geom_xmat[0] = data.geom_xmat[mesh.geom]
-                distance = float(
-                    mujoco.mj_ray(single, single_data, start, direction, None, 1, -1, geom)
-                )
-                if distance < 0:
-                    continue
-                if best < 0 or distance < best or (distance == best and mesh.geom < best_geom):
-                    best, best_geom = distance, mesh.geom
-            distances[k], hits[k] = best, best_geom
+            distances[k] = mujoco.mj_ray(model, data, start, direction, None, 1, -1, geom)
+            hits[k] = geom[0]
+        for k, i in zip(rows.tolist(), cols.tolist(), strict=True):
+            single, single_data, mesh_geom = posed[i]
+            distance = mujoco.mj_ray(single, single_data, starts[k], direction, None, 1, -1, geom)
+            if distance < 0:
+                continue
+            best, best_geom = distances[k], hits[k]
+            if best < 0 or distance < best or (distance == best and mesh_geom < best_geom):
+                distances[k], hits[k] = distance, mesh_geom
         return distances, hits
 
     def _candidates(self, model, data, starts: np.ndarray, direction: np.ndarray) -> np.ndarray:

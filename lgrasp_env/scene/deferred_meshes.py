@@ -11,10 +11,11 @@ so observations stay bit-identical. ``mj_ray`` is the one other reader of visual
 scanned objects' collision hulls are invisible to it): ``VisualMeshRays`` answers rays on such
 a model with the real meshes, loaded one object at a time from a binary copy in the cache.
 
-A consequence for users: ``env.unwrapped.builder.model``'s visual meshes are placeholders,
-so a ``mujoco.Renderer`` of their own draws tetrahedra where the objects are (collision
-hulls, group 3, are real); ``SceneRenderer`` with the builder's ``deferred_meshes`` draws the
-scene as the env does.
+A consequence for users: ``env.unwrapped.builder.model``'s visual meshes are placeholders
+collapsed to a point, so a ``mujoco.Renderer`` or ``mj_ray`` of their own sees no object
+where it has a visual mesh (the collision hulls, group 3, are real); ``SceneRenderer`` with
+the builder's ``deferred_meshes`` and ``builder.visual_mesh_rays`` see the scene as the env
+does.
 """
 
 from __future__ import annotations
@@ -31,7 +32,8 @@ import numpy as np
 
 from lgrasp_env.scene.one_time_compile import compile_without_asset_cache, release_free_heap
 
-# A 1 cm tetrahedron: a valid mesh (positive volume) that no camera in the arena resolves.
+# A 1 cm tetrahedron: a valid mesh for the compiler (positive volume); collapsed to a point
+# after the compile (``restore_mesh_geoms``), so neither a camera nor a ray ever meets it.
 PLACEHOLDER_VERTICES = (0.0, 0.0, 0.0, 0.01, 0.0, 0.0, 0.0, 0.01, 0.0, 0.0, 0.0, 0.01)
 PLACEHOLDER_FACES = (0, 2, 1, 0, 1, 3, 0, 3, 2, 1, 2, 3)
 # Texture coordinates too: the renderer maps a textured mesh by its own coordinates only when

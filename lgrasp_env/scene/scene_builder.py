@@ -30,7 +30,11 @@ from lgrasp_env.objects.object_model import ObjectModel, add_object_to_body
 from lgrasp_env.robots import kinova_gen3_constants as gen3
 from lgrasp_env.scene.arena import add_arena
 from lgrasp_env.scene.arena_config import ArenaConfig
-from lgrasp_env.scene.deferred_meshes import DeferredMesh, restore_mesh_geoms
+from lgrasp_env.scene.deferred_meshes import (
+    PLACEHOLDER_VERTICES,
+    DeferredMesh,
+    restore_mesh_geoms,
+)
 from lgrasp_env.scene.deferred_textures import DeferredTexture
 from lgrasp_env.scene.one_time_compile import compile_without_asset_cache, release_free_heap
 from lgrasp_env.scene.visual_mesh_rays import VisualMeshRays
@@ -85,8 +89,9 @@ class SceneBuilder:
     ``compile_per_episode`` defaults to True for pools larger than ``MAX_SHARED_POOL`` or
     with a ``materialize`` hook. ``model`` is the current episode's model (before the first
     ``activate`` of a per-episode builder: robot + arena alone). The shared model's object
-    textures are 1×1 placeholders and its visual meshes tetrahedra, which a renderer replaces
-    with the real ones (``deferred_textures``, ``deferred_meshes``; see
+    textures are 1×1 placeholders and its visual meshes placeholders collapsed to a point,
+    which a renderer replaces with the real ones and ray casts see through
+    ``visual_mesh_rays`` (``deferred_textures``, ``deferred_meshes``; see
     ``scene.deferred_textures``, ``scene.deferred_meshes``); per-episode models hold them.
     """
 
@@ -301,9 +306,8 @@ class SceneBuilder:
         meshes, textures = len(spec.meshes) - base_meshes, len(spec.textures) - base_textures
         self._mesh_slots = max(self._mesh_slots, -(-meshes // 64) * 64)
         self._texture_slots = max(self._texture_slots, -(-textures // 8) * 8)
-        tetrahedron = [0, 0, 0, 0.01, 0, 0, 0, 0.01, 0, 0, 0, 0.01]
         for i in range(self._mesh_slots - meshes):
-            spec.add_mesh(name=f"slot/mesh_{i}", uservert=tetrahedron)
+            spec.add_mesh(name=f"slot/mesh_{i}", uservert=list(PLACEHOLDER_VERTICES))
         for i in range(self._texture_slots - textures):
             spec.add_texture(
                 name=f"slot/texture_{i}",

@@ -35,8 +35,7 @@ class Args:
 
 def _raw_cost(env, data, physics_steps: int, renders: int) -> tuple[float, float, float]:
     """Wall seconds of the bare physics, of the renders, and CPU seconds of both, stepping
-    ``data`` (an MjData of the env's model, reused so the replays add no memory per episode)
-    from the env's state."""
+    ``data`` (an MjData of the env's model, made for this replay) from the env's state."""
     import mujoco
 
     unwrapped = env.unwrapped
@@ -71,6 +70,7 @@ def main(args: Args) -> None:
     import mujoco
 
     import lgrasp_env  # noqa: F401
+    from lgrasp_env.scene.one_time_compile import release_free_heap
     from policies.oracle_policy import OraclePolicy
 
     print(
@@ -88,7 +88,6 @@ def main(args: Args) -> None:
         )
         policy = OraclePolicy()
         rows = []
-        replay_data = None  # the raw replays' MjData, made once the model exists
         env_rss_mb = 0.0
         for seed in range(args.episodes):
             cpu_start = time.process_time()
@@ -104,11 +103,13 @@ def main(args: Args) -> None:
             step_s = time.perf_counter() - start
             cpu += time.process_time() - cpu_start
             steps = info["physics_steps"] + step["physics_steps"]
-            # The env's own memory, read before this script's replay allocates anything.
+            # The env's own memory, read while no replay MjData exists (each replay's is freed
+            # and its heap given back before the next episode).
             env_rss_mb = max(env_rss_mb, resident_mb())
-            if replay_data is None:
-                replay_data = mujoco.MjData(env.unwrapped.builder.model)
+            replay_data = mujoco.MjData(env.unwrapped.builder.model)
             physics_raw, render_raw, raw_cpu = _raw_cost(env, replay_data, steps, renders=1)
+            del replay_data
+            release_free_heap()
             rows.append(
                 (
                     reset_s,

@@ -1,6 +1,7 @@
 """lgrasp-env: language-driven grasping benchmark environments in MuJoCo.
 
-``import lgrasp_env`` registers ``LangGrasp-Single-v0`` and ``LangGrasp-Cluttered-v0`` with
+``import lgrasp_env`` registers ``LangGrasp-Single-v0``, ``LangGrasp-Cluttered-v0`` and their
+``-v1`` versions (packed layout; see ``lgrasp_env.registration``) with
 Gymnasium and stays light: MuJoCo, trimesh, coacd and torch load only when used.
 """
 

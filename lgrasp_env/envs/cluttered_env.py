@@ -1,4 +1,4 @@
-"""``LangGrasp-Cluttered-v0``."""
+"""``LangGrasp-Cluttered-v0`` and ``LangGrasp-Cluttered-v1``."""
 
 from __future__ import annotations
 
@@ -41,7 +41,12 @@ class ClutteredEnv(LangGraspEnv):
     Those of ``LangGrasp-Single-v0`` plus ``num_objects`` (min, max).
 
     ## Version History
-    * v0: initial release.
+    * v1: ``layout="packed"`` by default (convex footprints; at rest when every point of every
+      object moves slower than 2 mm/s). Flat boxes that rock at ~0.03 rad/s, which v0 never
+      accepts, now appear; more of the drawn objects fit (scanned scenes hold 5.5 objects on
+      average, v0's 4.0); other scenes for the same seed; cheaper resets on scanned objects
+      (fewer rejected layouts). Everything else as v0.
+    * v0: initial release (``layout="sparse"``).
     """
 
     def __init__(self, **kwargs: Any):

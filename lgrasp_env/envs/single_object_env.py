@@ -1,4 +1,4 @@
-"""``LangGrasp-Single-v0``."""
+"""``LangGrasp-Single-v0`` and ``LangGrasp-Single-v1``."""
 
 from __future__ import annotations
 
@@ -75,14 +75,18 @@ class SingleObjectEnv(LangGraspEnv):
     requires; the benchmark runner turns them on), ``layout`` ("sparse", the default:
     objects' bounding discs kept apart, at rest when every velocity component is below
     2 mm/s | "packed": their convex table footprints kept apart, at rest when every point
-    moves slower than 2 mm/s; denser clutter, 2-3x faster resets on scanned objects; used for
-    training data), ``verdict`` ("standard" | "shake"), ``max_texture_size`` (None, the
+    moves slower than 2 mm/s; denser clutter, ~1.4x faster scanned Cluttered resets; the
+    v1 ids' default), ``verdict`` ("standard" | "shake"), ``max_texture_size`` (None, the
     default: object textures as they are; an int side in px caps them with a box filter,
     which cuts a scanned env's memory at a small cost in RGB detail). Arguments are checked at
     construction: a bad one raises ``EnvArgumentError`` naming it and its valid range.
 
     ## Version History
-    * v0: initial release.
+    * v1: ``layout="packed"`` by default (convex footprints; at rest when every point of every
+      object moves slower than 2 mm/s). Flat boxes that rock at ~0.03 rad/s, which v0 never
+      accepts, now appear; other scenes for the same seed; cheaper resets on scanned objects
+      (fewer rejected layouts). Everything else as v0.
+    * v0: initial release (``layout="sparse"``).
     """
 
     def __init__(self, **kwargs: Any):

@@ -20,6 +20,7 @@ from lgrasp_env.scene.deferred_meshes import DeferredMesh, single_mesh_model
 from lgrasp_env.scene.one_time_compile import release_free_heap
 
 DEFAULT_CAPACITY = 8  # one-mesh models kept: a cluttered scene's objects
+_CULL_BLOCK = 256  # rays per bounding-sphere test
 
 
 class VisualMeshRays:
@@ -44,12 +45,20 @@ class VisualMeshRays:
         self, model, data, starts: np.ndarray, direction: np.ndarray
     ) -> tuple[np.ndarray, np.ndarray]:
         """``cast`` from each row of ``starts`` (K, 3) along one direction: (K,) distances and
-        geom ids. One bounding-sphere test for all rays and meshes, then MuJoCo per ray."""
+        geom ids. A bounding-sphere test per (ray, mesh), then MuJoCo per ray."""
         import mujoco
 
         starts = np.asarray(starts, dtype=np.float64)
         direction = np.asarray(direction, dtype=np.float64)
-        rows, cols = np.nonzero(self._candidates(model, data, starts, direction))
+        # Culled in blocks: a whole scene's rays at once would make (K, meshes, 3) temporaries
+        # of megabytes, which glibc then keeps as heap.
+        rows_of, cols_of = [np.zeros(0, np.int64)], [np.zeros(0, np.int64)]
+        for at in range(0, len(starts), _CULL_BLOCK):
+            block = self._candidates(model, data, starts[at : at + _CULL_BLOCK], direction)
+            block_rows, block_cols = np.nonzero(block)
+            rows_of.append(block_rows + at)
+            cols_of.append(block_cols)
+        rows, cols = np.concatenate(rows_of), np.concatenate(cols_of)
         # Each mesh a ray may hit: loaded once per call and put at the model's geom pose.
         posed = {}
         for i in np.unique(cols).tolist():

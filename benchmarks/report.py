@@ -29,10 +29,14 @@ from benchmarks.statistics import Interval, mcnemar_exact, wilson_half_width_bou
 UNDERPOWERED_EPISODES = 75
 
 
-def env_column(env_id: str) -> str:
-    """``LangGrasp-Cluttered-v0`` → ``Cluttered``."""
+def env_column(env_id: str, envs: Sequence[str] = ()) -> str:
+    """``LangGrasp-Cluttered-v0`` → ``Cluttered``, or ``Cluttered-v0`` when ``envs`` (the
+    run's env ids) holds another version of it, so the two columns stay apart."""
     name = env_id.rpartition(":")[2].removeprefix("LangGrasp-")
-    return name.rsplit("-v", 1)[0] if "-v" in name else name
+    short = name.rsplit("-v", 1)[0] if "-v" in name else name
+    if any(other != env_id and env_column(other) == short for other in envs):
+        return name
+    return short
 
 
 @dataclass(frozen=True)
@@ -140,7 +144,7 @@ def summary_sections(
     cells = build_cells(records, policies, envs)
     best = {env_id: best_policy(cells, policies, env_id) for env_id in envs}
     refs = {e: reference_policy(cells, policies, e, reference, privileged) for e in envs}
-    cols = [env_column(e) for e in envs]
+    cols = [env_column(e, envs) for e in envs]
     success_rows = []
     for policy in policies:
         row = [_fmt_cell(cells[policy, e].interval, best[e] == policy) for e in envs]
@@ -167,7 +171,7 @@ def summary_sections(
             cell = cells[policy, env_id]
             failures = cell.interval.trials - cell.interval.successes
             reasons = ", ".join(f"{k} {v}" for k, v in cell.reasons.items()) or "—"
-            failure_rows.append((policy, env_column(env_id), str(failures), reasons))
+            failure_rows.append((policy, env_column(env_id, envs), str(failures), reasons))
     sections.append(
         ReportSection("Failure reasons", ("Policy", "Env", "Failures", "Reasons"),
                       tuple(failure_rows))
@@ -184,7 +188,7 @@ def summary_sections(
             seeds = sorted(set(a) & set(b))
             test = mcnemar_exact([a[s] for s in seeds], [b[s] for s in seeds])
             paired_rows.append(
-                (env_column(env_id), top, policy, str(test.only_a), str(test.only_b),
+                (env_column(env_id, envs), top, policy, str(test.only_a), str(test.only_b),
                  _fmt_p(test.p_value))
             )  # fmt: skip
     sections.append(
@@ -302,7 +306,8 @@ def plot_success(
                 label_w = draw.textlength(label, font=small)
                 draw.text((cx - label_w / 2, y_of(iv.high) - 18), label, fill="black", font=small)
             x += bar_w + bar_gap
-        name = f"{env_column(env_id)} (n={max(cells[p, env_id].interval.trials for p in policies)})"
+        trials = max(cells[p, env_id].interval.trials for p in policies)
+        name = f"{env_column(env_id, envs)} (n={trials})"
         name_w = draw.textlength(name, font=font)
         draw.text((group_start + (group_w - name_w) / 2, y_of(0) + 8), name, fill="black",
                   font=font)  # fmt: skip

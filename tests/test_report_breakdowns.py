@@ -105,3 +105,20 @@ def test_summary_has_the_breakdowns_and_html_shows_the_same_cells() -> None:
     html = section_html(first)
     assert "<strong>0.50</strong> [0.19, 0.81] (n=6)" in html  # a: 3 of 6, bold as best
     assert "| a | **0.50** [0.19, 0.81] (n=6) |" in text
+
+
+def test_two_versions_of_an_env_get_their_own_columns() -> None:
+    from benchmarks.report import env_column
+
+    envs = ["LangGrasp-Cluttered-v0", "LangGrasp-Cluttered-v1", "LangGrasp-Single-v1"]
+    assert [env_column(e, envs) for e in envs] == ["Cluttered-v0", "Cluttered-v1", "Single"]
+    assert env_column("LangGrasp-Cluttered-v1") == "Cluttered"
+    records = [
+        _record("a", env, seed, success=seed < k, kind="name", noun="thing 0")
+        for env, k in (("LangGrasp-Cluttered-v0", 2), ("LangGrasp-Cluttered-v1", 3))
+        for seed in range(4)
+    ]
+    text = summary_markdown(records, ["a"], envs[:2], "t")
+    assert "| Policy | Cluttered-v0 | Cluttered-v1 |" in text
+    assert "| a | Cluttered-v0 | 2 |" in text and "| a | Cluttered-v1 | 1 |" in text
+    assert "| Cluttered-v1 | name |" in text  # the breakdowns too

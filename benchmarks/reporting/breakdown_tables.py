@@ -152,6 +152,7 @@ def breakdown_sections(
 
     rows = breakdown_rows(records, policies, envs)
     policy_names = _in_order([row.policy for row in rows])
+    run_envs = list(envs) if envs else _in_order([row.env_id for row in rows])
     sections = []
     for breakdown in BREAKDOWNS:
         mine = [row for row in rows if row.breakdown == breakdown.name]
@@ -164,7 +165,7 @@ def breakdown_sections(
         for (env_id, group), by_policy in cells.items():
             trials = max(iv.trials for iv in by_policy.values())
             table.append(
-                (env_column(env_id), group, str(trials),
+                (env_column(env_id, run_envs), group, str(trials),
                  *(_fmt(by_policy[p]) if p in by_policy else "—" for p in policy_names))
             )  # fmt: skip
         sections.append(

@@ -212,6 +212,7 @@ class EpisodeRunner:
         record.update(
             success=bool(step_info.get("success", False)),
             failure_reason=step_info.get("failure_reason"),
+            failure_detail=step_info.get("failure_detail", ""),
             target=to_jsonable(step_info.get("target", record["target"])),
             lifted_object=to_jsonable(step_info.get("lifted_object")),
             executed_pose=to_jsonable(step_info.get("executed_pose")),

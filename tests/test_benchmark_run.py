@@ -126,6 +126,7 @@ def test_reference_run_records_and_report(reference: Path, policies_under_test: 
         assert isinstance(r["success"], bool)
         assert r["success"] == (r["failure_reason"] is None)
         assert r["instruction"] and r["objects"] and r["target"]
+        assert isinstance(r.get("failure_detail", ""), str)
     # Paired design: every policy saw the same instruction and scene for the same seed.
     by_episode: dict = {}
     for r in records:

@@ -67,6 +67,7 @@ def step_info(env, verdict, lifted, parsed, execution, invalid, seconds) -> dict
         timings["physics_steps"] = execution.physics_steps
         warnings, phases = execution.warnings, execution.phase_times
         detail = execution.detail or detail
+    detail = detail or verdict.detail
     timings["total"] = seconds + env._reset_seconds
     target = env.scene.instance(env.target_instance)
     position = lifted.pose[:3, 3]

@@ -29,6 +29,7 @@ class Verdict:
     failure_reason: str | None
     lifted_object: str | None  # object id of what ended up in the hand
     target_rise: float
+    detail: str = ""  # what a failure reason alone does not say (``slipped``: which kind)
 
 
 def pad_contacts(model, data, scene: CompiledScene) -> dict[str, tuple[bool, bool]]:
@@ -75,9 +76,21 @@ def judge(
     if others_lifted:
         return Verdict(False, "wrong_object", lifted_id, rise[target])
     if held_after_close or target_up:
-        return Verdict(False, "slipped", lifted_id, rise[target])
+        return Verdict(
+            False, "slipped", lifted_id, rise[target], _slip_detail(rise[target], contacts[target])
+        )
     return Verdict(False, "missed", lifted_id, rise[target])
 
 
 def finite_state(data) -> bool:
     return bool(np.all(np.isfinite(data.qpos)) and np.all(np.isfinite(data.qvel)))
+
+
+def _slip_detail(rise: float, fingers: tuple[bool, bool]) -> str:
+    """Tells a target dropped from one still up but not held between both fingers (e.g.
+    pressed against the palm by one finger), which ``slipped`` covers alike."""
+    if rise < SUCCESS_LIFT:
+        return f"held after closing, then lost: the target rose {rise:.3f} m of {SUCCESS_LIFT} m"
+    touching = [side for side, on in zip(("left", "right"), fingers, strict=True) if on]
+    held_by = f"the {touching[0]} finger only" if touching else "neither finger"
+    return f"the target rose {rise:.3f} m but after the hold touched {held_by}"

@@ -81,4 +81,7 @@ def shake_and_judge(
     after = judge(model, data, scene, target, start_heights, held_after_close=True)
     if after.success:
         return after, False
-    return Verdict(False, "slipped", after.lifted_object, after.target_rise), True
+    lost = "held through the hold, lost in the shake" + (
+        f"; {after.detail}" if after.detail else ""
+    )
+    return Verdict(False, "slipped", after.lifted_object, after.target_rise, lost), True

@@ -44,6 +44,15 @@ def _sphere(radii: np.ndarray) -> np.ndarray:
 
 
 def _mesh_vertices(path) -> np.ndarray:
+    """A hull file's vertices. OBJ (what the object pipelines write) is read directly: an env
+    that packs footprints would otherwise import trimesh, and with it scipy, shapely and
+    networkx, ~60 MB in every env process; other formats go through trimesh."""
+    if str(path).lower().endswith(".obj"):
+        with open(path) as obj:
+            rows = [line.split()[1:4] for line in obj if line.startswith("v ")]
+        if not rows:
+            raise ValueError(f"{path}: no vertices ('v x y z' lines) in this OBJ file")
+        return np.array(rows, dtype=np.float64)
     import trimesh
 
     mesh = trimesh.load(str(path), force="mesh", process=False)

@@ -29,8 +29,17 @@ _REGISTRY: dict[str, tuple[str, dict[str, str]]] = {
 
 
 def register_envs() -> None:
+    import warnings
+
     import gymnasium
 
+    # -v0 is not deprecated (every published table is -v0; -v1 is another scene distribution),
+    # so Gymnasium's "out of date, consider upgrading" on each make of a -v0 id would mislead.
+    warnings.filterwarnings(
+        "ignore",
+        message=r".*The environment LangGrasp-\w+-v0 is out of date",
+        category=DeprecationWarning,
+    )
     for env_id, (entry_point, kwargs) in _REGISTRY.items():
         if env_id not in gymnasium.registry:
             # One grasp per episode: the env terminates itself; no step limit is needed.

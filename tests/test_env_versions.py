@@ -59,3 +59,13 @@ def test_v1_is_v0_with_the_packed_layout(name):
     finally:
         for env in (v1, v0_packed, v1_sparse):
             env.close()
+
+
+def test_making_a_v0_id_prints_no_out_of_date_warning():
+    """-v0 stays the published version: Gymnasium's "out of date" note is silenced for it."""
+    import subprocess
+    import sys
+
+    code = "import gymnasium as gym, lgrasp_env\ngym.make('LangGrasp-Cluttered-v0').close()\n"
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert "out of date" not in out.stderr, out.stderr

@@ -25,6 +25,8 @@ class TimingArgs:
     """Pool sizes to compare."""
     episodes: int = 10
     """Timed episodes per env id and pool."""
+    envs: tuple[str, ...] = ("LangGrasp-Single-v0", "LangGrasp-Cluttered-v0")
+    """Env ids to time (e.g. the -v1 ids, whose packed layout rejects fewer layouts)."""
 
 
 @contextlib.contextmanager
@@ -61,7 +63,12 @@ def phase_cpu(totals: dict[str, float]):
             setattr(owner, name, original)
 
 
-def measure(pool: int, episodes: int, per_episode: bool | None) -> dict:
+def measure(
+    pool: int,
+    episodes: int,
+    per_episode: bool | None,
+    envs: tuple[str, ...] = ("LangGrasp-Single-v0", "LangGrasp-Cluttered-v0"),
+) -> dict:
     """Mean and median reset and step seconds (wall and process CPU) on the cached pass,
     mean physics steps, and the process's peak RSS."""
     import gymnasium as gym
@@ -76,7 +83,7 @@ def measure(pool: int, episodes: int, per_episode: bool | None) -> dict:
     objects = load_object_set("procedural", pool_size=pool)
     oracle = policies.load("oracle")
     env_rss_mb = 0.0  # largest resident memory after a timed pass, before that env's close
-    for env_id in ("LangGrasp-Single-v0", "LangGrasp-Cluttered-v0"):
+    for env_id in envs:
         # Pass 1 builds (or loads) what seeds 0..episodes draw. Pass 2 is timed in a new
         # env, so nothing the env keeps in memory between episodes is warm except what seed
         # ``episodes`` (a first, untimed reset: GL context, first compile) drew; MuJoCo's
@@ -141,7 +148,7 @@ def main(args: TimingArgs) -> None:
     for pool, mode in runs:
         code = (
             "import json, benchmarks.procedural_timing as t; "
-            f"print(json.dumps(t.measure({pool}, {args.episodes}, {mode})))"
+            f"print(json.dumps(t.measure({pool}, {args.episodes}, {mode}, {args.envs!r})))"
         )
         out = subprocess.run(
             [sys.executable, "-c", code], capture_output=True, text=True, check=True

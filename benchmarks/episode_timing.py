@@ -7,6 +7,14 @@ step (IK + physics), counts the physics steps both took, then replays that many 
 ``mj_step`` calls on a copy of the model and the same number of renders. The ratio
 (episode time / raw time) is the executor's and env's overhead; the CPU columns take the
 same ratio in process CPU time, which a machine loaded by other jobs distorts far less.
+
+The replay steps from the episode's end state with no control, which is cheaper physics than
+the episode's own (no grasp contacts; 150-160 µs a step against 180-230 µs for scanned
+Cluttered). The ``own`` columns divide by the episode's own physics instead: the process CPU
+of the accepted layout's settling and of the motion's ``mj_step`` calls as the env reports
+them (``info["timings"]["physics_cpu"]``), plus the replayed render's CPU (the env's own
+render also uploads the new scene's meshes and textures, which is overhead). Rejected
+layouts' settling counts as overhead in both.
 """
 
 from __future__ import annotations
@@ -33,9 +41,12 @@ class Args:
     """The envs' ``layout`` (``sparse``, ``packed``); default: each id's own."""
 
 
-def _raw_cost(env, data, physics_steps: int, renders: int) -> tuple[float, float, float]:
-    """Wall seconds of the bare physics, of the renders, and CPU seconds of both, stepping
-    ``data`` (an MjData of the env's model, made for this replay) from the env's state."""
+def _raw_cost(
+    env, data, physics_steps: int, renders: int
+) -> tuple[float, float, float, float]:
+    """Wall seconds of the bare physics, of the renders, CPU seconds of both, and of the
+    renders alone, stepping ``data`` (an MjData of the env's model, made for this replay) from
+    the env's state."""
     import mujoco
 
     unwrapped = env.unwrapped
@@ -47,10 +58,11 @@ def _raw_cost(env, data, physics_steps: int, renders: int) -> tuple[float, float
     for _ in range(physics_steps):
         mujoco.mj_step(model, data)
     physics = time.perf_counter() - start
-    start = time.perf_counter()
+    start, render_cpu_start = time.perf_counter(), time.process_time()
     for _ in range(renders):
         unwrapped._renderer().rgbd(unwrapped.data, "overhead")
-    return physics, time.perf_counter() - start, time.process_time() - cpu_start
+    end_cpu = time.process_time()
+    return physics, time.perf_counter() - start, end_cpu - cpu_start, end_cpu - render_cpu_start
 
 
 def resident_mb() -> float:
@@ -75,9 +87,10 @@ def main(args: Args) -> None:
 
     print(
         "| env | reset s | render s | execute s | episode s | raw mj_step + render s | overhead × "
-        "| steps | episode CPU s | raw CPU s | overhead CPU × |"
+        "| steps | episode CPU s | raw CPU s | overhead CPU × | own physics + render CPU s "
+        "| overhead CPU × (own) |"
     )
-    print("|---|---|---|---|---|---|---|---|---|---|---|")
+    print("|---|---|---|---|---|---|---|---|---|---|---|---|---|")
     for env_id in args.envs:
         env = gym.make(
             env_id,
@@ -107,9 +120,14 @@ def main(args: Args) -> None:
             # and its heap given back before the next episode).
             env_rss_mb = max(env_rss_mb, resident_mb())
             replay_data = mujoco.MjData(env.unwrapped.builder.model)
-            physics_raw, render_raw, raw_cpu = _raw_cost(env, replay_data, steps, renders=1)
+            physics_raw, render_raw, raw_cpu, render_cpu = _raw_cost(
+                env, replay_data, steps, renders=1
+            )
             del replay_data
             release_free_heap()
+            own_cpu = (
+                info["timings"]["physics_cpu"] + step["timings"].get("physics_cpu", 0.0) + render_cpu
+            )
             rows.append(
                 (
                     reset_s,
@@ -120,6 +138,7 @@ def main(args: Args) -> None:
                     steps,
                     cpu,
                     raw_cpu,
+                    own_cpu,
                 )
             )
         r = np.array(rows)
@@ -127,7 +146,7 @@ def main(args: Args) -> None:
         print(
             f"| {env_id} | {mean[0]:.3f} | {mean[1]:.3f} | {mean[2]:.3f} | {mean[3]:.3f} | "
             f"{mean[4]:.3f} | {mean[3] / mean[4]:.2f} | {mean[5]:.0f} | {mean[6]:.3f} | "
-            f"{mean[7]:.3f} | {mean[6] / mean[7]:.2f} |"
+            f"{mean[7]:.3f} | {mean[6] / mean[7]:.2f} | {mean[8]:.3f} | {mean[6] / mean[8]:.2f} |"
         )
         last_resident_mb = resident_mb()
         print(

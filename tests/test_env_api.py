@@ -29,6 +29,40 @@ def test_report_timings_adds_wall_clock_timings():
     env.close()
 
 
+def test_report_timings_adds_cpu_of_the_accepted_layout_and_motion(monkeypatch):
+    """physics_cpu is the process CPU of the episode's own mj_step calls: at reset the
+    settling of the layout that was kept (not of rejected ones), at step the motion."""
+    import time
+
+    from lgrasp_env.envs import episode_builder
+
+    reports = []
+    settle = episode_builder.settle
+
+    def recording_settle(*args, **kwargs):
+        reports.append(settle(*args, **kwargs))
+        return reports[-1]
+
+    monkeypatch.setattr(episode_builder, "settle", recording_settle)
+    env = gym.make("LangGrasp-Cluttered-v0", report_timings=True)
+    for seed in range(3):
+        reports.clear()
+        cpu = time.process_time()
+        obs, info = env.reset(seed=seed)
+        reset_cpu = time.process_time() - cpu
+        kept = reports[-1]
+        assert info["physics_steps"] == kept.steps
+        assert info["timings"]["physics_cpu"] == kept.physics_cpu_s > 0
+        assert sum(r.physics_cpu_s for r in reports) + info["timings"]["render_cpu"] <= reset_cpu
+        policy = OraclePolicy()
+        policy.reset(env)
+        cpu = time.process_time()
+        _, _, _, _, step = env.step(policy.act(obs))
+        step_cpu = time.process_time() - cpu
+        assert step["physics_steps"] > 0 and 0 < step["timings"]["physics_cpu"] <= step_cpu
+    env.close()
+
+
 def _episode(env, seed):
     obs, info = env.reset(seed=seed)
     policy = OraclePolicy()

@@ -28,6 +28,7 @@ class ExecutionResult:
     phase_times: dict[str, float] = field(default_factory=dict)  # simulated seconds per phase
     ik_seconds: float = 0.0
     physics_seconds: float = 0.0
+    physics_cpu_seconds: float = 0.0  # process CPU time of the same mj_step calls
     physics_steps: int = 0
     warnings: dict[str, int] = field(default_factory=dict)
 
@@ -76,10 +77,11 @@ class GraspExecutor:
         lead = 0.0 if arm_velocity is None else self.servo_lead * arm_velocity
         self.data.ctrl[self.arm_actuators] = arm_command + lead
         self.data.ctrl[self.gripper_actuator] = gripper_ctrl
-        start = time.perf_counter()
+        start, cpu_start = time.perf_counter(), time.process_time()
         for _ in range(steps):
             mujoco.mj_step(self.model, self.data)
         self._result.physics_seconds += time.perf_counter() - start
+        self._result.physics_cpu_seconds += time.process_time() - cpu_start
         self._result.physics_steps += steps
         if self.on_control_step is not None:
             self.on_control_step()

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import time
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -61,6 +62,7 @@ def _has_shared_attribute(objects: Sequence[ObjectModel]) -> bool:
 class SettleReport:
     steps: int
     max_speed: float
+    physics_cpu_s: float = 0.0  # process CPU seconds of the mj_step calls
 
 
 def set_robot_observe(model, data) -> None:
@@ -110,15 +112,17 @@ def settle(model, data, scene: CompiledScene, point_speed: bool = False) -> Sett
 
     check_every = max(1, round(0.05 / model.opt.timestep))
     max_steps = round(SETTLE_MAX_TIME / model.opt.timestep)
-    steps, speed = 0, float("inf")
+    steps, speed, physics_cpu = 0, float("inf"), 0.0
     while steps < max_steps:
+        start = time.process_time()
         for _ in range(check_every):
             mujoco.mj_step(model, data)
+        physics_cpu += time.process_time() - start
         steps += check_every
         speed = max((_object_speed(data, i, point_speed) for i in scene.instances), default=0.0)
         if speed < SETTLE_SPEED and steps >= 4 * check_every:
             break
-    return SettleReport(steps, speed)
+    return SettleReport(steps, speed, physics_cpu)
 
 
 def objects_on_table(data, scene: CompiledScene, arena: ArenaConfig) -> list[str]:

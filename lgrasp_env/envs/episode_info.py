@@ -48,7 +48,14 @@ def reset_info(env) -> dict[str, Any]:
         "object_split": env.object_split,
         "randomization": env.randomization_draw,
         "timings": (
-            {"reset": env._reset_seconds, "render": env._timings.get("render", 0.0)}
+            {
+                "reset": env._reset_seconds,
+                "render": env._timings.get("render", 0.0),
+                # Process CPU seconds of the observation's render and of the accepted
+                # layout's settling physics (rejected layouts' physics is in neither).
+                "render_cpu": env._timings.get("render_cpu", 0.0),
+                "physics_cpu": env._timings.get("reset_physics_cpu", 0.0),
+            }
             if env.report_timings
             else {}
         ),
@@ -63,7 +70,11 @@ def step_info(env, verdict, lifted, parsed, execution, invalid, seconds) -> dict
     phases: dict[str, float] = {}
     detail = invalid or ""
     if execution is not None:
-        timings.update(ik=execution.ik_seconds, physics=execution.physics_seconds)
+        timings.update(
+            ik=execution.ik_seconds,
+            physics=execution.physics_seconds,
+            physics_cpu=execution.physics_cpu_seconds,
+        )
         timings["physics_steps"] = execution.physics_steps
         warnings, phases = execution.warnings, execution.phase_times
         detail = execution.detail or detail

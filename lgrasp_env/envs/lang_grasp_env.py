@@ -240,6 +240,7 @@ class LangGraspEnv(gym.Env):
                 # other objects, all from the same generator.
                 count = max(low, count - 1)
         self._timings["reset_physics_steps"] = settle_report.steps
+        self._timings["reset_physics_cpu"] = settle_report.physics_cpu_s  # accepted layout's
         # Render once without an instruction to find targets whose grasps are executable.
         self.instruction = None
         self._render_for_candidates()
@@ -264,7 +265,7 @@ class LangGraspEnv(gym.Env):
     def _render_for_candidates(self) -> None:
         import mujoco
 
-        start = time.perf_counter()
+        start, cpu_start = time.perf_counter(), time.process_time()
         mujoco.mj_forward(self.scene.model, self.data)
         height, width = self.image_size
         self.rgb, self.depth = self._renderer().rgbd(self.data, CAMERA_NAME)
@@ -272,6 +273,9 @@ class LangGraspEnv(gym.Env):
             self.scene.model, self.data, CAMERA_NAME, width, height
         )
         self._timings["render"] = self._timings.get("render", 0.0) + time.perf_counter() - start
+        self._timings["render_cpu"] = (
+            self._timings.get("render_cpu", 0.0) + time.process_time() - cpu_start
+        )
         self.candidates: dict[str, list[GraspCandidate]] = scene_candidates(
             self.scene.model,
             self.data,

@@ -82,6 +82,51 @@ def test_disc_search_matches_the_scalar_loop(touching: float):
     assert found > 20 and failed > 20  # both outcomes exercised
 
 
+@pytest.mark.parametrize("buffered", [False, True])
+@pytest.mark.parametrize("touching", [0.0, 0.5, 1.0])
+def test_a_covered_workspace_draws_what_the_scalar_loop_draws(touching: float, buffered: bool):
+    """Big discs that leave no free centre: the search skips the geometry but leaves the
+    generator exactly where 200 scalar tries leave it (one placed disc, and several, whose
+    anchor draws use 32-bit halves, with PCG64's half buffered or not at the start)."""
+    from lgrasp_env.scene import disc_spot_search
+
+    arena = ArenaConfig()
+    (cx, cy), (hx, hy) = arena.workspace_center, arena.workspace_half_size
+    covered = 0
+    for seed in range(40):
+        layout = np.random.default_rng(seed)
+        big = (cx + layout.uniform(-0.03, 0.03), cy + layout.uniform(-0.03, 0.03), max(hx, hy))
+        others = [(cx + layout.uniform(-0.1, 0.1), cy, 0.03) for _ in range(seed % 3)]
+        placed = [big, *others]
+        radius = float(layout.uniform(0.05, min(hx, hy)))
+        args = (placed, radius, touching, arena, 200)
+        fast, scalar = np.random.default_rng(seed), np.random.default_rng(seed)
+        if buffered:
+            fast.integers(7), scalar.integers(7)
+        x_low, x_high = cx - hx + radius, cx + hx - radius
+        y_low, y_high = cy - hy + radius, cy + hy - radius
+        covered += disc_spot_search._covering_disc(placed, radius, x_low, x_high, y_low, y_high)
+        assert find_disc_spot(fast, *args) == find_disc_spot_scalar(scalar, *args)
+        assert fast.bit_generator.state == scalar.bit_generator.state
+        assert fast.random() == scalar.random()
+    assert covered >= 30  # the shortcut ran, for one disc and for several
+
+
+def test_a_disc_that_leaves_a_sliver_free_is_searched():
+    # Clearance just past the farthest corner: the corner is free, so no shortcut.
+    from lgrasp_env.scene import disc_spot_search
+
+    arena = ArenaConfig()
+    (cx, cy), (hx, hy) = arena.workspace_center, arena.workspace_half_size
+    radius = 0.05
+    corner = math.hypot(hx - radius, hy - radius)
+    placed = [(cx, cy, corner - radius - 1e-6)]
+    bounds = (cx - hx + radius, cx + hx - radius, cy - hy + radius, cy + hy - radius)
+    assert not disc_spot_search._covering_disc(placed, radius, *bounds)
+    placed_far = [(cx, cy, corner - radius + 1e-6)]
+    assert disc_spot_search._covering_disc(placed_far, radius, *bounds)
+
+
 def test_disc_search_decides_touching_discs_exactly():
     # Put a placed disc within a few ulp of the first try's radius sum: the vectorised test
     # must defer to math.hypot there, as the scalar loop does (>= keeps a touching disc).

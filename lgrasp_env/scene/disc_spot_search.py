@@ -5,6 +5,8 @@ replaced (kept as ``find_disc_spot_scalar``, the reference and the fallback), so
 lays out the same scene; it reads the draws ahead (``DrawReadAhead``) and tests the tries of a
 chunk against the placed discs at once. Scanned objects' discs often cannot all fit, and a
 reset then spends most of its placement time on hopeless tries: ~6× cheaper each here.
+When one placed disc alone covers every centre the workspace allows, no try can succeed and
+the search only advances the generator past the tries' draws (``_covering_disc``).
 """
 
 from __future__ import annotations
@@ -24,6 +26,12 @@ TOUCH_SLACK = 0.005  # m: a touching neighbour lands up to this far from its anc
 # estimate is within a few ulp, ~1e-16 m, of it).
 _EXACT_BAND = 1e-12
 _CHUNKS = (8, 32)  # tries tested together; then the rest of max_tries at once
+# Hopeless only when the farthest allowed centre is this much inside a disc's clearance: the
+# tries' rounding (~1e-16 m) cannot take one out of it.
+_COVER_MARGIN = 1e-9
+# With one disc placed, a try draws yaw, the touching test and two values: 4 words either way
+# (integers(1) for the anchor draws nothing), so no 32-bit half is ever buffered.
+_WORDS_PER_TRY_ONE_PLACED = 4
 
 
 def find_disc_spot_scalar(
@@ -80,6 +88,15 @@ def find_disc_spot(
     bounds = (cx, cy, hx - radius, hy - radius)
     draws = DrawReadAhead(rng)
     mark = draws.position
+    if max_tries > 0 and _covering_disc(placed, radius, x_low, x_high, y_low, y_high):
+        if len(placed) == 1:
+            used, has_uint32, uinteger = mark
+            draws.commit((used + _WORDS_PER_TRY_ONE_PLACED * max_tries, has_uint32, uinteger))
+        else:  # the words a try draws depend on the draws: walk them, place nothing
+            draws.commit(
+                _chunk_draws(draws, mark, max_tries, len(placed), touching_probability)[-1][-1]
+            )
+        return None
     tried, chunk_index = 0, 0
     while tried < max_tries:
         size = _CHUNKS[chunk_index] if chunk_index < len(_CHUNKS) else max_tries
@@ -101,6 +118,25 @@ def find_disc_spot(
             return float(x[first]), float(y[first]), float(yaw[first])
     draws.commit(mark)
     return None
+
+
+def _covering_disc(
+    placed: Sequence[Disc],
+    radius: float,
+    x_low: float,
+    x_high: float,
+    y_low: float,
+    y_high: float,
+) -> bool:
+    """Whether some placed disc keeps every centre of the rectangle [x_low, x_high] ×
+    [y_low, y_high] (where a try's centre must lie) closer than its clearance: no try, random
+    or touching, can then be free. The farthest point of a rectangle from a disc's centre is a
+    corner."""
+    for px, py, pr in placed:
+        farthest = max(math.hypot(x - px, y - py) for x in (x_low, x_high) for y in (y_low, y_high))
+        if farthest < pr + radius - _COVER_MARGIN:
+            return True
+    return False
 
 
 def _chunk_draws(draws: DrawReadAhead, mark: Mark, size: int, count: int, touching: float):

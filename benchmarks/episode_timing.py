@@ -41,9 +41,7 @@ class Args:
     """The envs' ``layout`` (``sparse``, ``packed``); default: each id's own."""
 
 
-def _raw_cost(
-    env, data, physics_steps: int, renders: int
-) -> tuple[float, float, float, float]:
+def _raw_cost(env, data, physics_steps: int, renders: int) -> tuple[float, float, float, float]:
     """Wall seconds of the bare physics, of the renders, CPU seconds of both, and of the
     renders alone, stepping ``data`` (an MjData of the env's model, made for this replay) from
     the env's state."""
@@ -126,7 +124,9 @@ def main(args: Args) -> None:
             del replay_data
             release_free_heap()
             own_cpu = (
-                info["timings"]["physics_cpu"] + step["timings"].get("physics_cpu", 0.0) + render_cpu
+                info["timings"]["physics_cpu"]
+                + step["timings"].get("physics_cpu", 0.0)
+                + render_cpu
             )
             rows.append(
                 (

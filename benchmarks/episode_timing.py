@@ -12,8 +12,8 @@ The replay steps from the episode's end state with no control, which is cheaper 
 the episode's own (no grasp contacts; 150-160 µs a step against 180-230 µs for scanned
 Cluttered). The ``own`` columns divide by the episode's own physics instead: the process CPU
 of the accepted layout's settling and of the motion's ``mj_step`` calls as the env reports
-them (``info["timings"]["physics_cpu"]``), plus the replayed render's CPU (the env's own
-render also uploads the new scene's meshes and textures, which is overhead). Rejected
+them (``info["timings"]["physics_cpu"]``), plus the replayed render's CPU (an env compiling
+per episode first uploads the new scene's meshes and textures, which is overhead). Rejected
 layouts' settling counts as overhead in both.
 """
 

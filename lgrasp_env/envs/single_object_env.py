@@ -71,9 +71,8 @@ class SingleObjectEnv(LangGraspEnv):
     ``gymnasium.wrappers.RecordVideo`` call ``env.render()`` after ``step``), ``action_mode``,
     ``randomize`` (bool or ``RandomizationConfig``), ``max_attempts``, ``executor``
     (``ExecutorConfig``), ``report_timings`` (wall-clock timings in ``info["timings"]``, and the
-    process CPU of the physics and the observation's render as ``physics_cpu``,
-    ``render_cpu``; off
-    by default so that ``info`` is bit-identical between runs, as Gymnasium's ``check_env``
+    process CPU of the physics and the observation's render as ``physics_cpu``, ``render_cpu``;
+    off by default so that ``info`` is bit-identical between runs, as Gymnasium's ``check_env``
     requires; the benchmark runner turns them on), ``layout`` ("sparse", the default:
     objects' bounding discs kept apart, at rest when every velocity component is below
     2 mm/s | "packed": their convex table footprints kept apart, at rest when every point

@@ -36,18 +36,25 @@ from lgrasp_env.scene.deferred_meshes import (
     restore_mesh_geoms,
 )
 from lgrasp_env.scene.deferred_textures import DeferredTexture
-from lgrasp_env.scene.one_time_compile import compile_without_asset_cache, release_free_heap
+from lgrasp_env.scene.one_time_compile import (
+    compile_without_asset_cache,
+    limit_malloc_arenas,
+    release_free_heap,
+)
 from lgrasp_env.scene.visual_mesh_rays import VisualMeshRays
 
 PARKING_ORIGIN = (6.0, 6.0, 0.5)  # far from the table and from every camera
 PARKING_SPACING = 0.5
 MAX_SHARED_POOL = 64  # pools above this compile per episode (see the module docstring)
 BUILT_OBJECTS_KEPT = 512  # built ObjectModels kept in memory (a few kB each; files stay on disk)
-# MuJoCo's process-wide asset cache (default 500 MB) keeps every decoded mesh and texture a
-# per-episode compile read: robot + arena ~29 MB, then ~0.2 MB per distinct object, so over a
-# long run on a large pool it alone would grow the env past 1 GB. Per-episode builders lower
-# it to this (never raise it); the robot's meshes, read by every compile, stay cached.
-PER_EPISODE_ASSET_CACHE_BYTES = 64 * 2**20
+# MuJoCo's process-wide asset cache (default 500 MB) keeps the processed meshes and decoded
+# textures a per-episode compile read, so a compile that finds an object's there skips the
+# mesh processing (~5 ms an object against under 1 ms). Measured: robot + arena 24.5 MB, then
+# 0.24 MB per distinct procedural object, 266 MB for the whole 1,000-object pool, which this
+# cap holds. Once full MuJoCo inserts nothing more (it evicts only when the cap is lowered):
+# a larger pool keeps the first ~1,100 objects drawn cached and reads the rest from disk.
+# Per-episode builders lower the capacity to this (never raise it).
+PER_EPISODE_ASSET_CACHE_BYTES = 288 * 2**20
 
 
 @dataclass(frozen=True)
@@ -113,6 +120,8 @@ class SceneBuilder:
         self.compile_per_episode = compile_per_episode
         self._materialize = materialize or (lambda obj: obj)
         self._built: OrderedDict[str, tuple[ObjectModel, ObjectModel]] = OrderedDict()
+        if compile_per_episode:
+            limit_malloc_arenas()  # before the first compile starts MuJoCo's threads
         spec = build_robot_spec()
         add_arena(spec, arena)
         robot_spec = spec.copy()
@@ -122,7 +131,9 @@ class SceneBuilder:
             _cap_asset_cache(PER_EPISODE_ASSET_CACHE_BYTES)
             self._base_spec = spec
             self.model = robot_spec.compile()
-            self.spec = robot_spec
+            # No compiled spec is kept: it holds copies of every mesh it compiled (~25 MB
+            # for the robot's alone) and is never compiled again.
+            self.spec = None
             self._base_counts = (self.model.ngeom, self.model.nlight, self.model.ncam)
             # Episode models pad their object meshes and textures to fixed slot counts, so
             # consecutive models have the same asset layout and a renderer can re-upload
@@ -265,7 +276,7 @@ class SceneBuilder:
             getattr(model, name)[:nlight] = getattr(previous, name)[:nlight]
         for name in ("cam_pos", "cam_quat"):
             getattr(model, name)[:ncam] = getattr(previous, name)[:ncam]
-        self.model, self.spec = model, spec
+        self.model = model
         instances = []
         for i, obj in enumerate(built):
             body_id = model.body(f"object/{obj.id}").id

@@ -51,8 +51,9 @@ def limit_malloc_arenas(arenas: int = 1) -> bool:
 
     MuJoCo's compile threads and Mesa's render threads each get a heap of their own, and the
     memory a per-episode compile frees in one is not reused by the others: measured, one
-    Cluttered env over 60 resets of a 1,000-object pool holds ~100 MB less resident with one
-    heap, at the same reset time. It is process-wide, so only per-episode builders call it.
+    Cluttered env over 60 resets of a 1,000-object pool ends at 607-625 MB resident with one
+    heap against 668-717 MB, for at most ~3 ms more CPU a compile (README, issue #12). It is
+    process-wide, so only per-episode builders call it.
     """
     if "MALLOC_ARENA_MAX" in os.environ:
         return False

@@ -50,11 +50,13 @@ BUILT_OBJECTS_KEPT = 512  # built ObjectModels kept in memory (a few kB each; fi
 # MuJoCo's process-wide asset cache (default 500 MB) keeps the processed meshes and decoded
 # textures a per-episode compile read, so a compile that finds an object's there skips the
 # mesh processing (~5 ms an object against under 1 ms). Measured: robot + arena 24.5 MB, then
-# 0.24 MB per distinct procedural object, 266 MB for the whole 1,000-object pool, which this
-# cap holds. Once full MuJoCo inserts nothing more (it evicts only when the cap is lowered):
-# a larger pool keeps the first ~1,100 objects drawn cached and reads the rest from disk.
-# Per-episode builders lower the capacity to this (never raise it).
-PER_EPISODE_ASSET_CACHE_BYTES = 288 * 2**20
+# 0.24 MB per distinct procedural object (266 MB for a whole 1,000-object pool). This cap
+# holds ~960 objects: 96 % of a 1,000 pool; full, one env of a 10,000 pool is 861 MB resident
+# (972 MB as the fourth env of one process, README). Once full MuJoCo inserts
+# nothing more (it evicts only when the cap is lowered): a larger pool keeps the first ~960
+# objects drawn cached and reads the rest from disk. Per-episode builders lower the capacity
+# to this (never raise it).
+PER_EPISODE_ASSET_CACHE_BYTES = 256 * 2**20
 
 
 @dataclass(frozen=True)

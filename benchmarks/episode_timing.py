@@ -7,6 +7,8 @@ step (IK + physics), counts the physics steps both took, then replays that many 
 ``mj_step`` calls on a copy of the model and the same number of renders. The ratio
 (episode time / raw time) is the executor's and env's overhead; the CPU columns take the
 same ratio in process CPU time, which a machine loaded by other jobs distorts far less.
+One untimed warm-up episode per env comes first (``--warmup``): the env's one-time start-up
+(GL context, uploads) is not an episode's cost.
 
 The replay steps from the episode's end state with no control, which is cheaper physics than
 the episode's own (no grasp contacts; 150-160 µs a step against 180-230 µs for scanned
@@ -39,6 +41,10 @@ class Args:
     """Cap object textures to this side (px; the env argument); default: as they are."""
     layout: str | None = None
     """The envs' ``layout`` (``sparse``, ``packed``); default: each id's own."""
+    warmup: int = 1
+    """Untimed episodes first (seeds after the timed ones). An env's first reset creates the
+    GL context and uploads every object's textures and meshes: ~4 s of CPU for the scanned
+    set, once per env, not per episode. Its cost is printed; 0 times it with the rest."""
 
 
 def _raw_cost(env, data, physics_steps: int, renders: int) -> tuple[float, float, float, float]:
@@ -100,6 +106,12 @@ def main(args: Args) -> None:
         policy = OraclePolicy()
         rows = []
         env_rss_mb = 0.0
+        cpu_start = time.process_time()
+        for seed in range(args.episodes, args.episodes + args.warmup):
+            obs, _ = env.reset(seed=seed)
+            policy.reset(env)
+            env.step(policy.act(obs))
+        warmup_cpu = time.process_time() - cpu_start
         for seed in range(args.episodes):
             cpu_start = time.process_time()
             start = time.perf_counter()
@@ -149,6 +161,8 @@ def main(args: Args) -> None:
             f"{mean[7]:.3f} | {mean[6] / mean[7]:.2f} | {mean[8]:.3f} | {mean[6] / mean[8]:.2f} |"
         )
         last_resident_mb = resident_mb()
+        if args.warmup:
+            print(f"\n{env_id}: {args.warmup} untimed warm-up episode(s): {warmup_cpu:.2f} s CPU")
         print(
             f"\n{env_id}: largest resident memory after an episode (before the replay): "
             f"{env_rss_mb:.0f} MB"

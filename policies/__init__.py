@@ -97,6 +97,18 @@ for _name in ("graspmamba", "graspmamba-nofusion", "grconvnet", "ggcnn"):
     )
 
 
+# GraspMamba and its ablation in the lean CPU architecture (head bilinear-half, fitted
+# windows), trained on the household data with the same budget: 2.5x faster to train; kept for
+# comparison, not in the default run.
+for _name in ("graspmamba", "graspmamba-nofusion"):
+    _REGISTRY[f"{_name}-lean"] = PolicyEntry(
+        "policies.learned_policy:LearnedGraspPolicy",
+        f"{_name}-lean.pt",
+        f"{_REGISTRY[_name].description or _name}, lean architecture (2.5x faster training)",
+        default=False,
+    )
+
+
 def available_policies() -> tuple[str, ...]:
     """Registered policy names, in registry order (reference policies first)."""
     return tuple(_REGISTRY)
@@ -128,7 +140,7 @@ def load(name: str, **kwargs: Any) -> Policy:
     if not path.is_file():
         raise AssetError(
             f"policy {name!r} needs its checkpoint {path}, which does not exist. "
-            f"Train it with `python -m policies.train --model {_train_model(name)} --data DATA "
+            f"Train it with `python -m policies.train --model {trained_model(name)} --data DATA "
             f"--out runs/train-{name}` and publish it with `python -m policies.export_checkpoint "
             f"--run runs/train-{name} --name {name}`, or load "
             "another checkpoint with policies.learned_policy.LearnedGraspPolicy.from_checkpoint."
@@ -140,9 +152,10 @@ def load(name: str, **kwargs: Any) -> Policy:
     return _import_attr(entry.target).from_checkpoint(path, **kwargs)
 
 
-def _train_model(name: str) -> str:
-    # Registry names are policies.train's --model choices, some with a training-data suffix.
-    return name.removesuffix("-primitives")
+def trained_model(name: str) -> str:
+    """The ``policies.train --model`` a registered learned policy was trained as: its name
+    without a training-data (``-primitives``) or architecture (``-lean``) suffix."""
+    return name.removesuffix("-primitives").removesuffix("-lean")
 
 
 def _entry(name: str) -> PolicyEntry:
@@ -164,4 +177,5 @@ __all__ = [
     "checkpoint_path",
     "default_policies",
     "load",
+    "trained_model",
 ]

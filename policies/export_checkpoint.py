@@ -90,8 +90,9 @@ def export(cfg: ExportConfig) -> Path:
     if not source.is_file():
         raise AssetError(f"no best.pt in {cfg.run}: train first (python -m policies.train)")
     ckpt = torch.load(source, map_location="cpu", weights_only=False)
-    if ckpt["model"] != cfg.name:
-        raise ValueError(f"{source} holds a {ckpt['model']!r} model, not {cfg.name!r}")
+    if ckpt["model"] != policies.trained_model(cfg.name):
+        expected = policies.trained_model(cfg.name)
+        raise ValueError(f"{source} holds a {ckpt['model']!r} model, not {expected!r}")
     out_dir = cfg.checkpoint_dir or policies.CHECKPOINT_DIR
     out_dir.mkdir(parents=True, exist_ok=True)
     target = out_dir / f"{cfg.name}.pt"

@@ -58,8 +58,12 @@ class TrainConfig:
     """GraspMamba backbone config: small (CPU), T, T2 or S."""
     fusion_dim: int = 128
     """GraspMamba fused-map channels F."""
-    head: Literal["grconvnet", "bilinear"] = "grconvnet"
-    """GraspMamba output head: grconvnet (transposed convs) or bilinear (half the step)."""
+    head: Literal["grconvnet", "bilinear", "bilinear-half"] = "grconvnet"
+    """GraspMamba output head: grconvnet (transposed convs), bilinear (half the step) or
+    bilinear-half (its convs at H/4 and H/2, no full-resolution conv)."""
+    fit_windows: bool = False
+    """GraspMamba: shrink the backbone's windows to maps smaller than them (128² input: the
+    8×8 and 4×4 maps are not padded to 14×14 and 7×7)."""
     channel_size: int = 32
     """GR-ConvNet (and LGD / LLGD encoder) filters in the first layer (32 published; the
     bottleneck has 4x); CLIPort's and Det-Seg-Refine's first-stage channels; MaskGrasp's
@@ -168,6 +172,8 @@ def _model_kwargs(cfg: TrainConfig, text_dim: int) -> dict[str, Any]:
     kwargs: dict[str, Any] = {"in_channels": in_channels, "text_dim": text_dim}
     if cfg.model.startswith("graspmamba"):
         kwargs |= {"backbone": cfg.backbone, "fusion_dim": cfg.fusion_dim, "head": cfg.head}
+        if cfg.fit_windows:  # only when set, so older configs rebuild without the field
+            kwargs["fit_windows"] = True
     elif cfg.model in ("lgd", "llgd"):
         kwargs |= {"image_size": cfg.image_size, "channel_size": cfg.channel_size}
     elif cfg.model == "cliport":
@@ -262,13 +268,31 @@ def load_init_weights(cfg: TrainConfig, model: torch.nn.Module) -> list[dict[str
     state = torch.load(path, map_location=cfg.device, weights_only=False)
     if state.get("model") != cfg.model:
         raise ValueError(f"--init-from: {path} holds a {state.get('model')!r}, not {cfg.model!r}")
-    if state["config"] != model.config_dict():  # type: ignore[operator]
+    if not _same_architecture(state["config"], model):
         raise ValueError(
             f"--init-from: {path} was built as {state['config']}, this run builds "
             f"{model.config_dict()}; pass the same architecture flags"  # type: ignore[operator]
         )
     model.load_state_dict(state["state_dict"])
     return [*state.get("init_chain", []), state["train_config"]]
+
+
+def make_optimizer(model: torch.nn.Module, lr: float, weight_decay: float) -> Any:
+    """AdamW, fused: one kernel over all parameters instead of a loop over tensors (on this
+    CPU 3.5 ms instead of 15 a GraspMamba-small step; the same update up to rounding)."""
+    import torch
+
+    return torch.optim.AdamW(model.parameters(), lr=lr, weight_decay=weight_decay, fused=True)
+
+
+def _same_architecture(saved: dict[str, Any], model: Any) -> bool:
+    """A checkpoint made before a config field existed counts as that field's default."""
+    current = model.config_dict()
+    config = getattr(model, "config", None)
+    if dataclasses.is_dataclass(config):
+        defaults = {f.name: f.default for f in dataclasses.fields(config)}
+        saved = {k: defaults[k] for k in current.keys() - saved.keys() if k in defaults} | saved
+    return saved == current
 
 
 @_no_grad
@@ -350,7 +374,7 @@ def train(cfg: TrainConfig, text_encoder: Any = None) -> dict[str, float]:
     )
     model = build_model(cfg.model, **_model_kwargs(cfg, encoder.dim)).to(cfg.device)
     load_frozen_parts(cfg, model)
-    optimizer = torch.optim.AdamW(model.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)
+    optimizer = make_optimizer(model, cfg.lr, cfg.weight_decay)
     scheduler = torch.optim.lr_scheduler.CosineAnnealingLR(
         optimizer, T_max=max(cfg.epochs, 1), eta_min=cfg.lr * 0.01
     )

@@ -11,9 +11,13 @@ import pytest
 import policies
 
 ARCHITECTURES = ("graspmamba", "graspmamba-nofusion", "grconvnet", "ggcnn")
-# The household-trained checkpoints under the architecture's name, and the primitives-only
-# ones kept beside them.
-LEARNED = ARCHITECTURES + tuple(f"{a}-primitives" for a in ARCHITECTURES)
+# The household-trained checkpoints under the architecture's name, the primitives-only ones
+# kept beside them, and GraspMamba and its ablation in the lean architecture.
+LEARNED = (
+    ARCHITECTURES
+    + tuple(f"{a}-primitives" for a in ARCHITECTURES)
+    + ("graspmamba-lean", "graspmamba-nofusion-lean")
+)
 
 
 @pytest.fixture(scope="module")
@@ -31,7 +35,7 @@ def test_checkpoint_loads_matches_its_card_and_acts(name, encoder):
     card = json.loads(path.with_suffix(".json").read_text())
     assert card["sha256"] == hashlib.sha256(path.read_bytes()).hexdigest()
     assert (card["policy"], card["file"]) == (name, path.name)
-    model = name.removesuffix("-primitives")
+    model = name.removesuffix("-primitives").removesuffix("-lean")
     assert card["train_command"].startswith(f"python -m policies.train --model {model} ")
     # Every stage, oldest first; the last one is the run the weights come from.
     assert card["train_commands"][-1] == card["train_command"]
@@ -40,6 +44,9 @@ def test_checkpoint_loads_matches_its_card_and_acts(name, encoder):
     )
     assert len(card["data"]["sha256"]) == 64
     assert {"seen", "unseen", "h"} <= set(card["test_metric"])
+    if name.endswith("-lean"):
+        lean = {"head": "bilinear-half", "fit_windows": True}
+        assert {k: card["train_config"][k] for k in lean} == lean
 
     policy = policies.load(name, text_encoder=encoder)
     assert policy.name == model

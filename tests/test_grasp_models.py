@@ -38,14 +38,32 @@ def test_output_maps_at_input_resolution(name):
     assert all(torch.isfinite(m).all() for m in maps)
 
 
-@pytest.mark.parametrize("head", ["grconvnet", "bilinear"])
+@pytest.mark.parametrize("head", ["grconvnet", "bilinear", "bilinear-half"])
 def test_graspmamba_other_sizes_depth_and_heads(head):
     model = build_model("graspmamba", text_dim=TEXT_DIM, in_channels=4, head=head).eval()
     with torch.no_grad():
         maps = model(torch.randn(1, 4, 320, 320), torch.randn(1, TEXT_DIM))
     assert [tuple(m.shape) for m in maps] == [(1, 1, 320, 320)] * 4
-    with pytest.raises(UnknownNameError, match="Valid choices: bilinear, grconvnet"):
+    with pytest.raises(UnknownNameError, match="Valid choices: bilinear, bilinear-half, grconvnet"):
         build_model("graspmamba", head="unet")
+
+
+def test_half_resolution_head_has_the_bilinear_heads_parameters_and_no_full_size_conv():
+    torch.manual_seed(0)
+    full = build_model("graspmamba", text_dim=TEXT_DIM, fusion_dim=16, head="bilinear").eval()
+    half = build_model("graspmamba", text_dim=TEXT_DIM, fusion_dim=16, head="bilinear-half")
+    half.load_state_dict(full.state_dict())  # same names and shapes: one is a drop-in of the other
+    half.eval()
+    conv_inputs: list[tuple[int, ...]] = []
+    for module in (half.head.conv1[0], half.head.conv2[0], half.head.outputs):
+        module.register_forward_pre_hook(lambda _m, args: conv_inputs.append(args[0].shape[-2:]))
+    image, text = torch.randn(2, 3, 128, 128), torch.randn(2, TEXT_DIM)
+    with torch.no_grad():
+        maps_half, maps_full = half(image, text), full(image, text)
+    assert conv_inputs == [(32, 32), (64, 64), (64, 64)]
+    assert [tuple(m.shape) for m in maps_half] == [(2, 1, 128, 128)] * 4
+    # The same weights at lower resolution give different, but related, maps.
+    assert not torch.allclose(maps_half.pos, maps_full.pos, atol=1e-4)
 
 
 def test_fusion_modes():

@@ -94,6 +94,34 @@ def test_feature_shapes_and_padding():
         assert tuple(feats[3].shape) == (2, 256, 10, 10)
 
 
+def test_fit_windows_changes_nothing_where_the_windows_fit_and_drops_the_padding_where_not():
+    torch.manual_seed(0)
+    padded = MambaVision(BACKBONE_CONFIGS["small"]).eval()
+    fitted = MambaVision(BACKBONE_CONFIGS["small"], fit_windows=True).eval()
+    fitted.load_state_dict(padded.state_dict())
+    tokens: list[int] = []
+    for level in fitted.levels[2:]:
+        level.blocks[0].register_forward_pre_hook(lambda _m, args: tokens.append(args[0].shape[1]))
+    with torch.no_grad():
+        # 224²: the 14x14 and 7x7 maps are one window each either way.
+        image = torch.randn(1, 3, 224, 224)
+        for a, b in zip(padded(image), fitted(image), strict=True):
+            torch.testing.assert_close(a, b)
+        assert tokens == [14 * 14, 7 * 7]
+        # 128²: 8x8 and 4x4 maps, one unpadded window each instead of 14x14 and 7x7.
+        tokens.clear()
+        image = torch.randn(1, 3, 128, 128)
+        out_padded, out_fitted = padded(image), fitted(image)
+        assert tokens == [8 * 8, 4 * 4]
+        assert [f.shape for f in out_fitted] == [f.shape for f in out_padded]
+        torch.testing.assert_close(out_fitted[1], out_padded[1])  # conv stages: unchanged
+        assert not torch.allclose(out_fitted[2], out_padded[2], atol=1e-4)
+        # 320²: the 20x20 and 10x10 maps are larger than the windows, which stay 14 and 7.
+        tokens.clear()
+        fitted(torch.randn(1, 3, 320, 320))
+        assert tokens == [14 * 14, 7 * 7]
+
+
 def test_window_partition_round_trip_is_row_major():
     x = torch.arange(2 * 3 * 4 * 6, dtype=torch.float32).reshape(2, 3, 4, 6)
     windows = window_partition(x, 2)

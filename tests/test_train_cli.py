@@ -154,6 +154,26 @@ def test_init_from_starts_a_new_schedule_from_another_runs_weights(dataset, enco
         load_init_weights(dataclasses.replace(cfg, init_from=tmp_path / "none.pt"), model)
 
 
+def test_init_from_accepts_a_checkpoint_older_than_a_config_field(tmp_path):
+    """The committed GraspMamba files predate ``fit_windows``; a run may still start from them."""
+    from policies.models import build_model
+    from policies.train import load_init_weights
+
+    model = build_model("graspmamba", fusion_dim=16, head="bilinear")
+    older = {k: v for k, v in model.config_dict().items() if k != "fit_windows"}
+    path = tmp_path / "older.pt"
+    torch.save(
+        {"model": "graspmamba", "config": older, "state_dict": model.state_dict(),
+         "train_config": {"model": "graspmamba"}}, path,
+    )  # fmt: skip
+    cfg = TrainConfig(data=tmp_path, out=tmp_path / "run", model="graspmamba", init_from=path)
+    assert load_init_weights(cfg, build_model("graspmamba", fusion_dim=16, head="bilinear"))
+    for changed in ({"fit_windows": True}, {"head": "bilinear-half"}):
+        other = build_model("graspmamba", fusion_dim=16, **{"head": "bilinear", **changed})
+        with pytest.raises(ValueError, match="same architecture"):
+            load_init_weights(cfg, other)
+
+
 def test_holdout_validation_takes_whole_training_scenes(dataset, encoder, tmp_path):
     from policies.data import holdout_scenes
 
@@ -303,3 +323,19 @@ def test_bf16_training_learns_and_keeps_fp32_weights(dataset, encoder, tmp_path)
     )
     with pytest.raises(ValueError, match="precision must be fp32 or bf16"):
         _autocast(_cfg(dataset, out, precision="fp16"))
+
+
+def test_training_speed_times_the_old_and_the_lean_pipeline(dataset):
+    from benchmarks.models.training_speed import TrainingSpeedConfig, main
+
+    cfg = TrainingSpeedConfig(
+        data=dataset, batches=1, warmup=1, batch_size=2, image_size=SIZE,
+        rows=("jpeg", "cache+fast"),
+    )  # fmt: skip
+    rows = main(cfg)
+    assert [r["row"] for r in rows] == ["jpeg", "cache+fast"]
+    assert all(float(r["samples_per_cpu_s"]) > 0 and float(r["ms_step"]) > 0 for r in rows)
+    with pytest.raises(ValueError, match="valid rows: jpeg, cache, cache"):
+        main(dataclasses.replace(cfg, rows=("jpeg", "cache+fp8")))
+    with pytest.raises(ValueError, match="only graspmamba models"):
+        main(dataclasses.replace(cfg, model="ggcnn", rows=("cache+fast",)))

@@ -8,9 +8,14 @@ untimed ones and reports samples/s per core, wall clock and process CPU time, pl
 time went (preparing batches, text embeddings, network step). Rows:
 
 - ``jpeg``: every item decodes its JPEG and resizes it; instructions are embedded as batches
-  first meet them (the pipeline the primitives checkpoints were trained with);
-- ``cache``: images from the decoded uint8 cache, every instruction embedded up front;
-- ``cache+bf16``: the same with bf16 autocast for the network.
+  first meet them; AdamW loops over tensors (the pipeline the primitives checkpoints were
+  trained with);
+- ``cache``: images from the decoded uint8 cache, every instruction embedded up front, and
+  ``policies.train``'s fused AdamW;
+- ``cache+bf16``: the same with bf16 autocast for the network;
+- ``cache+fast``: the cache with GraspMamba's CPU-lean architecture (``--head bilinear-half
+  --fit-windows``: no full-resolution conv, no padded windows); a different network, so its
+  checkpoints are trained with those flags (``cache+fast+bf16`` adds autocast).
 """
 
 from __future__ import annotations
@@ -39,16 +44,28 @@ class TrainingSpeedConfig:
     batch_size: int = 8
     image_size: int = 128
     threads: int = 1
-    rows: tuple[str, ...] = ("jpeg", "cache", "cache+bf16")
-    """Which pipelines to time (jpeg, cache, cache+bf16)."""
+    rows: tuple[str, ...] = ("jpeg", "cache", "cache+bf16", "cache+fast")
+    """Which pipelines to time, in order (ROWS)."""
     out: Path | None = None
     """Also write the rows as JSON here."""
 
 
-def _model_kwargs(model: str, image_size: int, text_dim: int) -> dict:
+ROWS = ("jpeg", "cache", "cache+bf16", "cache+fast", "cache+fast+bf16")
+
+
+def _model_kwargs(model: str, image_size: int, text_dim: int, fast: bool = False) -> dict:
     kwargs: dict = {"in_channels": 3, "text_dim": text_dim}
     if model.startswith("graspmamba"):
+        if fast:
+            return kwargs | {
+                "backbone": "small",
+                "fusion_dim": 64,
+                "head": "bilinear-half",
+                "fit_windows": True,
+            }
         return kwargs | {"backbone": "small", "fusion_dim": 64, "head": "bilinear"}
+    if fast:
+        raise ValueError(f"row +fast: only graspmamba models have a lean variant, not {model!r}")
     kwargs |= {"image_size": image_size}
     return kwargs | ({"channel_size": 16} if model == "grconvnet" else {})
 
@@ -60,10 +77,11 @@ def time_row(cfg: TrainingSpeedConfig, row: str) -> dict[str, float | str]:
     from policies.models import build_model
     from policies.models.losses import default_loss_kind, grasp_map_loss
     from policies.text_encoders import build_text_encoder
-    from policies.train import precompute_text_embeddings
+    from policies.train import make_optimizer, precompute_text_embeddings
 
-    if row not in ("jpeg", "cache", "cache+bf16"):
-        raise ValueError(f"row must be one of jpeg, cache, cache+bf16, got {row!r}")
+    if row not in ROWS:
+        raise ValueError(f"row must be one of {', '.join(ROWS)}, got {row!r}")
+    bf16, fast = row.endswith("+bf16"), "+fast" in row
     torch.set_num_threads(cfg.threads)
     torch.manual_seed(0)
     cached = row != "jpeg"
@@ -74,8 +92,11 @@ def time_row(cfg: TrainingSpeedConfig, row: str) -> dict[str, float | str]:
     if len(dataset) < needed:
         raise ValueError(f"split {cfg.split!r} has {len(dataset)} samples; {needed} needed")
     encoder = build_text_encoder("minilm")
-    model = build_model(cfg.model, **_model_kwargs(cfg.model, cfg.image_size, encoder.dim))
-    optimizer = torch.optim.AdamW(model.parameters(), lr=1e-3)
+    model = build_model(cfg.model, **_model_kwargs(cfg.model, cfg.image_size, encoder.dim, fast))
+    if row == "jpeg":  # the optimizer the pipeline had then: a loop over tensors
+        optimizer = torch.optim.AdamW(model.parameters(), lr=1e-3)
+    else:
+        optimizer = make_optimizer(model, 1e-3, 0.01)
     loss_kind = default_loss_kind(cfg.model)
     order = torch.randperm(len(dataset), generator=torch.Generator().manual_seed(0)).tolist()
     text_s = 0.0
@@ -96,7 +117,7 @@ def time_row(cfg: TrainingSpeedConfig, row: str) -> dict[str, float | str]:
         text = encoder.encode(batch["instruction"])
         t2 = time.perf_counter()
         target = {k: batch[k] for k in ("pos", "cos", "sin", "width")}
-        with torch.autocast("cpu", torch.bfloat16, enabled=row == "cache+bf16"):
+        with torch.autocast("cpu", torch.bfloat16, enabled=bf16):
             maps = model(batch["image"], text)
         maps = type(maps)(*(m.float() for m in maps))
         loss = grasp_map_loss(maps, target, loss_kind, 50.0)["loss"]
@@ -124,6 +145,9 @@ def time_row(cfg: TrainingSpeedConfig, row: str) -> dict[str, float | str]:
 
 
 def main(cfg: TrainingSpeedConfig) -> list[dict[str, float | str]]:
+    unknown = [row for row in cfg.rows if row not in ROWS]
+    if unknown:
+        raise ValueError(f"--rows: unknown {unknown}; valid rows: {', '.join(ROWS)}")
     rows = [time_row(cfg, row) for row in cfg.rows]
     base = rows[0]["samples_per_cpu_s"]
     print(

@@ -21,7 +21,7 @@ from policies.models.mambavision import MambaVision, backbone_config
 from policies.models.selective_scan import ScanMode
 
 FUSION_MODES = ("hierarchical", "last")
-HEAD_TYPES = ("grconvnet", "bilinear")
+HEAD_TYPES = ("grconvnet", "bilinear", "bilinear-half")
 
 
 @dataclass(frozen=True)
@@ -36,13 +36,18 @@ class GraspMambaConfig:
     """Channels F of every fused map."""
     fusion: Literal["hierarchical", "last"] = "hierarchical"
     """hierarchical: text at every stage; last: text at the last stage only (ablation)."""
-    head: Literal["grconvnet", "bilinear"] = "grconvnet"
+    head: Literal["grconvnet", "bilinear", "bilinear-half"] = "grconvnet"
     """grconvnet: transposed-conv decoder; bilinear: ToolRGS's upsample + 3x3 convs, which
-    halves a CPU training step at 224 (the 9x9 transposed conv at full size dominates)."""
+    halves a CPU training step at 224 (the 9x9 transposed conv at full size dominates);
+    bilinear-half: the same layers run at H/4 and H/2 and the four maps upsampled to H (no
+    full-resolution conv, the costliest part of a bilinear-head training step)."""
     dropout: float = 0.1
     """Dropout before each output head."""
     scan_mode: ScanMode = "auto"
     """Selective-scan implementation (auto: chunked without grad, parallel with grad)."""
+    fit_windows: bool = False
+    """Shrink a windowed stage's window to its map when the map is smaller (MambaVision's
+    ``fit_windows``); False pads, as the official model does."""
 
 
 class StageFusion(nn.Module):
@@ -135,10 +140,15 @@ class GraspHead(nn.Module):
 
 
 class BilinearGraspHead(nn.Module):
-    """ToolRGS's head: bilinear x2, Conv3x3-BN-GELU, bilinear to H, Conv3x3-BN-GELU, 1x1 heads."""
+    """ToolRGS's head: bilinear x2, Conv3x3-BN-GELU, bilinear to H, Conv3x3-BN-GELU, 1x1 heads.
 
-    def __init__(self, in_channels: int, dropout: float = 0.1):
+    ``half_resolution``: Conv3x3-BN-GELU at H/4, bilinear x2, Conv3x3-BN-GELU and the 1x1
+    heads at H/2, then the four maps bilinear to H; the same parameters, ~1/4 of the FLOPs.
+    """
+
+    def __init__(self, in_channels: int, dropout: float = 0.1, half_resolution: bool = False):
         super().__init__()
+        self.half_resolution = half_resolution
         self.conv1 = nn.Sequential(
             nn.Conv2d(in_channels, 32, 3, padding=1, bias=False), nn.BatchNorm2d(32), nn.GELU()
         )
@@ -150,9 +160,16 @@ class BilinearGraspHead(nn.Module):
 
     def forward(self, x: torch.Tensor, size: tuple[int, int]) -> GraspMaps:
         half = (size[0] // 2, size[1] // 2)
-        x = self.conv1(F.interpolate(x, size=half, mode="bilinear", align_corners=False))
-        x = self.conv2(F.interpolate(x, size=size, mode="bilinear", align_corners=False))
+        if self.half_resolution:
+            x = self.conv2(_resize(self.conv1(x), half))
+            return GraspMaps(*_resize(self.outputs(self.dropout(x)), size).split(1, dim=1))
+        x = self.conv1(_resize(x, half))
+        x = self.conv2(_resize(x, size))
         return GraspMaps(*self.outputs(self.dropout(x)).split(1, dim=1))
+
+
+def _resize(x: torch.Tensor, size: tuple[int, int]) -> torch.Tensor:
+    return F.interpolate(x, size=size, mode="bilinear", align_corners=False)
 
 
 class GraspMamba(nn.Module):
@@ -167,7 +184,12 @@ class GraspMamba(nn.Module):
             raise UnknownNameError("GraspMamba head", config.head, HEAD_TYPES)
         self.config = config
         bb = backbone_config(config.backbone)
-        self.backbone = MambaVision(bb, in_chans=config.in_channels, scan_mode=config.scan_mode)
+        self.backbone = MambaVision(
+            bb,
+            in_chans=config.in_channels,
+            scan_mode=config.scan_mode,
+            fit_windows=config.fit_windows,
+        )
         last = len(bb.channels) - 1
         self.fusions = nn.ModuleList(
             StageFusion(
@@ -178,8 +200,11 @@ class GraspMamba(nn.Module):
         self.top_down = nn.ModuleList(
             nn.Conv2d(config.fusion_dim, config.fusion_dim, 3, padding=1) for _ in bb.channels[1:]
         )
-        head_cls = GraspHead if config.head == "grconvnet" else BilinearGraspHead
-        self.head = head_cls(config.fusion_dim, config.dropout)
+        if config.head == "grconvnet":
+            self.head: nn.Module = GraspHead(config.fusion_dim, config.dropout)
+        else:
+            half = config.head == "bilinear-half"
+            self.head = BilinearGraspHead(config.fusion_dim, config.dropout, half_resolution=half)
 
     def config_dict(self) -> dict:
         return asdict(self.config)

@@ -189,8 +189,11 @@ def window_reverse(windows: torch.Tensor, ws: int, h: int, w: int) -> torch.Tens
 class MambaVisionLayer(nn.Module):
     """One stage; ``forward`` returns (pre-downsample feature, downsampled input of next stage)."""
 
-    def __init__(self, index: int, cfg: MambaVisionConfig, drop_paths: list[float]):
+    def __init__(
+        self, index: int, cfg: MambaVisionConfig, drop_paths: list[float], fit_window: bool = False
+    ):
         super().__init__()
+        self.fit_window = fit_window
         dim = cfg.channels[index]
         depth = cfg.depths[index]
         self.conv = index < 2
@@ -212,6 +215,8 @@ class MambaVisionLayer(nn.Module):
         else:
             _, _, h, w = x.shape
             ws = self.window_size
+            if self.fit_window:
+                ws = min(ws, max(h, w))
             # Padded zeros are not masked, as in the official model.
             pad_b, pad_r = (ws - h % ws) % ws, (ws - w % ws) % ws
             padded = F.pad(x, (0, pad_r, 0, pad_b)) if pad_b or pad_r else x
@@ -234,6 +239,10 @@ class MambaVision(nn.Module):
 
     ``num_classes > 0`` adds the classifier's ``norm`` and ``head`` (for parameter parity with
     the official model); ``feature_norm`` adds the segmentation variant's ``outnorm{i}``.
+    ``fit_windows`` shrinks a windowed stage's window to its map when the map is smaller. The
+    windows (14, 7) are sized so that at 224² one window is the whole map; at 128² the 8×8 and
+    4×4 maps would be zero-padded to 14×14 and 7×7, three times the tokens, and fitting keeps
+    one window per map instead. It changes the outputs, so it is off for official weights.
     """
 
     def __init__(
@@ -243,6 +252,7 @@ class MambaVision(nn.Module):
         num_classes: int = 0,
         feature_norm: bool = True,
         scan_mode: ScanMode = "auto",
+        fit_windows: bool = False,
     ):
         super().__init__()
         self.cfg = cfg
@@ -250,7 +260,8 @@ class MambaVision(nn.Module):
         rates = torch.linspace(0, cfg.drop_path_rate, sum(cfg.depths)).tolist()
         starts = [sum(cfg.depths[:i]) for i in range(4)]
         self.levels = nn.ModuleList(
-            MambaVisionLayer(i, cfg, rates[starts[i] : starts[i] + cfg.depths[i]]) for i in range(4)
+            MambaVisionLayer(i, cfg, rates[starts[i] : starts[i] + cfg.depths[i]], fit_windows)
+            for i in range(4)
         )
         if feature_norm:
             for i, c in enumerate(cfg.channels):

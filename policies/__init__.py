@@ -86,27 +86,26 @@ for _name, _description in (
         _description,
         default=False,
     )
+
+
+def _register_variant(base: str, suffix: str, note: str) -> None:
+    """``BASE-SUFFIX``: another checkpoint of a registered model, for comparisons only."""
+    _REGISTRY[f"{base}-{suffix}"] = PolicyEntry(
+        "policies.learned_policy:LearnedGraspPolicy",
+        f"{base}-{suffix}.pt",
+        f"{_REGISTRY[base].description or base}, {note}",
+        default=False,
+    )
+
+
 # The same four architectures trained on the primitives dataset only (the checkpoints before
-# household training): for comparisons, not in the default benchmark run.
+# household training), and GraspMamba and its ablation in the lean CPU architecture (head
+# bilinear-half, fitted windows) trained on the household data with the same budget: for
+# comparisons, not in the default benchmark run.
 for _name in ("graspmamba", "graspmamba-nofusion", "grconvnet", "ggcnn"):
-    _REGISTRY[f"{_name}-primitives"] = PolicyEntry(
-        "policies.learned_policy:LearnedGraspPolicy",
-        f"{_name}-primitives.pt",
-        f"{_REGISTRY[_name].description or _name}, trained on primitives only",
-        default=False,
-    )
-
-
-# GraspMamba and its ablation in the lean CPU architecture (head bilinear-half, fitted
-# windows), trained on the household data with the same budget: 2.5x faster to train; kept for
-# comparison, not in the default run.
+    _register_variant(_name, "primitives", "trained on primitives only")
 for _name in ("graspmamba", "graspmamba-nofusion"):
-    _REGISTRY[f"{_name}-lean"] = PolicyEntry(
-        "policies.learned_policy:LearnedGraspPolicy",
-        f"{_name}-lean.pt",
-        f"{_REGISTRY[_name].description or _name}, lean architecture (2.5x faster training)",
-        default=False,
-    )
+    _register_variant(_name, "lean", "lean architecture (2.5x faster training)")
 
 
 def available_policies() -> tuple[str, ...]:

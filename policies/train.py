@@ -172,8 +172,7 @@ def _model_kwargs(cfg: TrainConfig, text_dim: int) -> dict[str, Any]:
     kwargs: dict[str, Any] = {"in_channels": in_channels, "text_dim": text_dim}
     if cfg.model.startswith("graspmamba"):
         kwargs |= {"backbone": cfg.backbone, "fusion_dim": cfg.fusion_dim, "head": cfg.head}
-        if cfg.fit_windows:  # only when set, so older configs rebuild without the field
-            kwargs["fit_windows"] = True
+        kwargs["fit_windows"] = cfg.fit_windows
     elif cfg.model in ("lgd", "llgd"):
         kwargs |= {"image_size": cfg.image_size, "channel_size": cfg.channel_size}
     elif cfg.model == "cliport":

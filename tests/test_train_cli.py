@@ -335,6 +335,9 @@ def test_training_speed_times_the_old_and_the_lean_pipeline(dataset):
     rows = main(cfg)
     assert [r["row"] for r in rows] == ["jpeg", "cache+fast"]
     assert all(float(r["samples_per_cpu_s"]) > 0 and float(r["ms_step"]) > 0 for r in rows)
+    # The old pipeline embeds instructions as batches meet them, the new one all up front.
+    assert rows[0]["text_precompute_s"] == 0
+    assert float(rows[1]["text_precompute_s"]) > 0
     with pytest.raises(ValueError, match="valid rows: jpeg, cache, cache"):
         main(dataclasses.replace(cfg, rows=("jpeg", "cache+fp8")))
     with pytest.raises(ValueError, match="only graspmamba models"):

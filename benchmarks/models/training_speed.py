@@ -56,14 +56,8 @@ ROWS = ("jpeg", "cache", "cache+bf16", "cache+fast", "cache+fast+bf16")
 def _model_kwargs(model: str, image_size: int, text_dim: int, fast: bool = False) -> dict:
     kwargs: dict = {"in_channels": 3, "text_dim": text_dim}
     if model.startswith("graspmamba"):
-        if fast:
-            return kwargs | {
-                "backbone": "small",
-                "fusion_dim": 64,
-                "head": "bilinear-half",
-                "fit_windows": True,
-            }
-        return kwargs | {"backbone": "small", "fusion_dim": 64, "head": "bilinear"}
+        head = "bilinear-half" if fast else "bilinear"
+        return kwargs | {"backbone": "small", "fusion_dim": 64, "head": head, "fit_windows": fast}
     if fast:
         raise ValueError(f"row +fast: only graspmamba models have a lean variant, not {model!r}")
     kwargs |= {"image_size": image_size}

@@ -5,7 +5,8 @@ shared model of the scanned set the 23 visual meshes (16k vertices each) and the
 volume hierarchies are ~110 MB of the model's 120. The shared model therefore gets a
 tetrahedron per visual mesh, its geom given the pose, size and bounds MuJoCo compiles for the
 real mesh, and the renderer uploads each real mesh into its GL context from a throwaway model
-that holds it at the same index, freed right after. The GL buffers are those ``MjrContext``
+that holds it at the same index (a binary copy in the cache after the first time), freed
+right after. The GL buffers are those ``MjrContext``
 would have made from the full model (the same compiled mesh, the same ``mjr_uploadMesh``),
 so observations stay bit-identical. ``mj_ray`` is the one other reader of visual meshes (the
 scanned objects' collision hulls are invisible to it): ``VisualMeshRays`` answers rays on such
@@ -20,16 +21,14 @@ does.
 
 from __future__ import annotations
 
-import hashlib
 import math
-import os
 from collections.abc import Sequence
 from dataclasses import dataclass
-from functools import lru_cache
 from pathlib import Path
 
 import numpy as np
 
+from lgrasp_env.scene.compiled_model_cache import binary_path, cached_model, file_digest
 from lgrasp_env.scene.one_time_compile import compile_without_asset_cache, release_free_heap
 
 # A 1 cm tetrahedron: a valid mesh for the compiler (positive volume); collapsed to a point
@@ -68,41 +67,14 @@ def add_placeholder_mesh(spec, name: str) -> None:
     )
 
 
-def single_mesh_model(path: Path):
-    """A model holding only the mesh at ``path`` (index 0) and one static geom drawing it with
-    an object visual geom's identity pose; loaded from a binary copy in the cache when one
-    exists (milliseconds, against ~0.1 s to parse a 16k-vertex OBJ), else compiled and saved."""
-    import mujoco
-
-    cached = _binary_path(path)
-    if cached.is_file():
-        try:
-            return mujoco.MjModel.from_binary_path(str(cached))
-        except Exception:  # a damaged copy: rebuild it below
-            cached.unlink(missing_ok=True)
-    model = _compile_single_mesh(path, 0)
-    partial = cached.with_name(f"{cached.stem}.{os.getpid()}.tmp")
-    mujoco.mj_saveModel(model, str(partial), None)
-    partial.replace(cached)  # atomic: concurrent workers never read half a file
-    return model
-
-
-def _binary_path(path: Path) -> Path:
-    stat = Path(path).stat()
-    return _binary_path_of(str(path), stat.st_size, stat.st_mtime_ns)
-
-
-@lru_cache(maxsize=4096)
-def _binary_path_of(path: str, size: int, mtime_ns: int) -> Path:
-    """The cache file of the mesh at ``path`` (by content; hashed once per file version)."""
-    import mujoco
-
-    from lgrasp_env.paths import cache_dir
-
-    digest = hashlib.sha256(Path(path).read_bytes()).hexdigest()[:24]
-    folder = cache_dir() / "visual_meshes"
-    folder.mkdir(parents=True, exist_ok=True)
-    return folder / f"{digest}-mujoco{mujoco.__version__}.mjb"
+def single_mesh_model(path: Path, index: int = 0):
+    """A model holding the mesh at ``path`` as mesh ``index`` (placeholders before it) and one
+    static geom drawing it with an object visual geom's identity pose; loaded from a binary
+    copy in the cache when one exists (about a millisecond, against ~0.05 s to parse a
+    16k-vertex OBJ), else compiled and saved (``compiled_model_cache``)."""
+    stem = file_digest(path) if index == 0 else f"{file_digest(path)}-at{index}"
+    cached = binary_path("visual_meshes", stem)
+    return cached_model(cached, lambda: _compile_single_mesh(path, index))
 
 
 def _compile_single_mesh(path: Path, index: int):
@@ -131,7 +103,7 @@ def restore_mesh_geoms(model, meshes: Sequence[DeferredMesh]) -> None:
         return
     for mesh in meshes:
         _check_index(model, mesh)
-        single = single_mesh_model(mesh.path)
+        single = single_mesh_model(mesh.path, mesh.index)
         for field in MESH_GEOM_FIELDS:
             getattr(model, field)[mesh.geom] = getattr(single, field)[0]
         del single
@@ -150,7 +122,7 @@ def upload_deferred_meshes(model, context, meshes: Sequence[DeferredMesh]) -> No
 
     for mesh in meshes:
         _check_index(model, mesh)
-        single = _compile_single_mesh(mesh.path, mesh.index)
+        single = single_mesh_model(mesh.path, mesh.index)
         mujoco.mjr_uploadMesh(single, context, mesh.index)
         del single
     if meshes:

@@ -4,7 +4,8 @@ Physics never reads texels, yet a model compiled with the scanned set's 23 textu
 carries 67 MB of them, decoded a second time while it compiles, next to the GL context's own
 copy (with mipmaps). The shared model therefore gets a 1×1 placeholder per object texture,
 and the renderer uploads each image into its GL context from a throwaway model that holds
-that one texture at the same index, freed right after. The GL texture is the one
+that one texture at the same index (a binary copy in the cache after the first time), freed
+right after. The GL texture is the one
 ``MjrContext`` would have made from the full model (same decode, same ``mjr_uploadTexture``),
 so observations stay bit-identical.
 
@@ -20,6 +21,12 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from lgrasp_env.objects.texture_loading import add_texture
+from lgrasp_env.scene.compiled_model_cache import (
+    CACHE_FORMAT,
+    binary_path,
+    cached_model,
+    file_digest,
+)
 from lgrasp_env.scene.one_time_compile import compile_without_asset_cache, release_free_heap
 
 PLACEHOLDER_RGB = b"\xff\xff\xff"  # white: the material's colour shows through untextured
@@ -48,8 +55,20 @@ def add_placeholder_texture(spec, name: str) -> None:
     texture.data = PLACEHOLDER_RGB
 
 
-def _single_texture_model(texture: DeferredTexture):
-    """A model whose texture ``texture.index`` is the image (placeholders before it)."""
+def single_texture_model(texture: DeferredTexture):
+    """A model whose texture ``texture.index`` is the image (placeholders before it): loaded
+    from a binary copy in the cache when one exists, else compiled (the PNG decoded) and
+    saved (``compiled_model_cache``)."""
+    side = "full"
+    if texture.max_side is not None:  # reduced by Pillow before MuJoCo sees it
+        import PIL
+
+        side = f"max{texture.max_side}-pil{PIL.__version__}"
+    stem = f"{file_digest(texture.path)}-{side}-at{texture.index}-v{CACHE_FORMAT}"
+    return cached_model(binary_path("textures", stem), lambda: _compile_single_texture(texture))
+
+
+def _compile_single_texture(texture: DeferredTexture):
     import mujoco
 
     spec = mujoco.MjSpec()
@@ -70,7 +89,7 @@ def upload_deferred_textures(model, context, textures: Sequence[DeferredTexture]
                 f"deferred texture index {texture.index} out of range: the model has "
                 f"{model.ntex} textures (valid 0..{model.ntex - 1})"
             )
-        image = _single_texture_model(texture)
+        image = single_texture_model(texture)
         mujoco.mjr_uploadTexture(image, context, texture.index)
         del image
     if textures:

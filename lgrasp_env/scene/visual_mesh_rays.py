@@ -114,7 +114,7 @@ class VisualMeshRays:
 
         entry = self._loaded.get(mesh.index)
         if entry is None:
-            single = single_mesh_model(mesh.path)
+            single = single_mesh_model(mesh.path, mesh.index)
             entry = (single, mujoco.MjData(single))
             self._loaded[mesh.index] = entry
             if len(self._loaded) > self.capacity:

@@ -1,10 +1,17 @@
-"""Benchmark scripts. The runner is ``python -m benchmarks.run`` (see ``benchmarks.run``).
+"""Benchmark commands, each ``python -m benchmarks.<name>``, by what a user does with them.
 
-Runner modules: ``episode_runner`` (one episode → one record), ``results_store`` (crash-safe
-``episodes.jsonl`` with resume), ``parallel`` (process pool and Ray backends),
-``statistics`` (Wilson intervals, exact McNemar), ``report`` (summary table, CSV, chart),
-``run_header`` (``run.json``), ``run_plan`` (checks, output folder, plan and command
-history of a run), ``policy_loading`` (policy specs), ``policy_server``
-(policies in their own process over ZeroMQ), ``episode_snapshot`` (annotated pictures of
-episodes), ``episode_video`` (mp4 of the executed grasp) and ``compare_runs`` (check two runs agree episode by episode).
+- Running and reporting: ``run`` (the runner), ``report`` (summary table, CSV, chart, HTML),
+  ``compare_runs`` (two runs agree episode by episode), ``reproducibility_check``,
+  ``policy_server`` (policies in their own process over ZeroMQ).
+- Data: ``make_dataset`` (Grasp-Anything / LGD layouts), ``add_instance_masks``,
+  ``show_dataset``, ``show_procedural``.
+- Models: ``score_models`` (the rectangle metric), ``model_speed`` (latency),
+  ``models.training_speed``, ``models.show_predictions``.
+- Env checks: ``episode_timing`` (episode against raw physics + render), ``procedural_timing``
+  (against the pool size), ``check_resets``, ``render_cost``, ``episode_snapshot`` and
+  ``episode_video`` (pictures and mp4 of episodes).
+
+Packages hold what the commands share: ``running`` (episodes, records, workers behind
+``run``), ``reporting`` (report sections, statistics), ``data`` (scene workers of the dataset
+commands), ``models``.
 """

@@ -73,7 +73,7 @@ class MaskBackfiller:
     """Rebuilds scenes and writes their masks; one per worker process."""
 
     def __init__(self, data: Path, mask_root: Path, max_rgb_difference: float) -> None:
-        from benchmarks.scene_workers import SceneRenderer
+        from benchmarks.data.scene_workers import SceneRenderer
 
         self.data, self.mask_root, self.bound = data, mask_root, max_rgb_difference
         self.renderer = SceneRenderer(dataset_args(data))
@@ -82,7 +82,7 @@ class MaskBackfiller:
         """Mask one scene; returns ``{"id", "rgb_difference", "error"}`` (error None if written)."""
         from PIL import Image
 
-        from benchmarks.scene_workers import instance_labels
+        from benchmarks.data.scene_workers import instance_labels
         from lgrasp_env.datasets import read_scene_description, write_instance_mask
 
         scene_id = record["id"]

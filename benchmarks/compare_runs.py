@@ -15,7 +15,7 @@ from typing import Any
 
 import tyro
 
-from benchmarks.results_store import EPISODES_FILE, read_records, record_key
+from benchmarks.running.results_store import EPISODES_FILE, read_records, record_key
 
 IGNORED_FIELDS = ("timings",)  # wall-clock measurements differ between any two runs
 # Fields records from before the evaluation variants lack: they read as these values.

@@ -22,7 +22,7 @@ from typing import Any, Literal
 
 import numpy as np
 
-from benchmarks.scene_workers import SceneExecutor, SceneTask
+from benchmarks.data.scene_workers import SceneExecutor, SceneTask
 from lgrasp_env.cli_errors import ConfigError, exit_on_config_error
 from lgrasp_env.datasets import (
     ObjectMixture,

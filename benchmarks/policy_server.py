@@ -164,7 +164,7 @@ class PolicyServer:
 
     def _policy(self, client: bytes) -> Any:
         if client not in self._policies:
-            from benchmarks.policy_loading import load_policy
+            from benchmarks.running.policy_loading import load_policy
 
             self._policies[client] = load_policy(self.policy_spec)
         return self._policies[client]

@@ -21,8 +21,13 @@ from typing import Any
 from benchmarks.reporting.breakdown_tables import breakdown_sections
 from benchmarks.reporting.report_section import ReportSection
 from benchmarks.reporting.section_rendering import sections_markdown
+from benchmarks.reporting.statistics import (
+    Interval,
+    mcnemar_exact,
+    wilson_half_width_bound,
+    wilson_interval,
+)
 from benchmarks.reporting.variant_tables import variant_sections
-from benchmarks.statistics import Interval, mcnemar_exact, wilson_half_width_bound, wilson_interval
 
 # Below this many episodes per cell the intervals are too wide to rank policies
 # (SimplerEnv recommends >= 75 trials); the report says so.

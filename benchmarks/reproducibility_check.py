@@ -12,8 +12,8 @@ from __future__ import annotations
 from collections.abc import Sequence
 from typing import Any
 
-from benchmarks.episode_runner import EpisodeTask
-from benchmarks.supervised_runner import DEFAULT_POLICY_TIMEOUT_S, SupervisedRunner
+from benchmarks.running.episode_runner import EpisodeTask
+from benchmarks.running.supervised_runner import DEFAULT_POLICY_TIMEOUT_S, SupervisedRunner
 
 IGNORED_FIELDS = ("timings",)
 

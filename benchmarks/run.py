@@ -18,7 +18,7 @@ and the history of every command run into the folder), ``OUT/success.png`` and
 ``OUT/report.html`` (every table, the chart and a gallery of re-simulated episodes with videos
 in ``OUT/report_media/``) are written.
 
-Evaluation variants (``benchmarks.episode_variants``; a table each in summary.md):
+Evaluation variants (``benchmarks.running.episode_variants``; a table each in summary.md):
 ``--prompt-swap`` (grounding test), ``--attempts K``, ``--verdict shake``, ``--randomize``.
 """
 
@@ -34,9 +34,9 @@ from typing import Annotated, Any, Literal
 
 import tyro
 
-from benchmarks.episode_runner import EpisodeTask
-from benchmarks.parallel import Backend
-from benchmarks.supervised_runner import DEFAULT_POLICY_TIMEOUT_S
+from benchmarks.running.episode_runner import EpisodeTask
+from benchmarks.running.parallel import Backend
+from benchmarks.running.supervised_runner import DEFAULT_POLICY_TIMEOUT_S
 from lgrasp_env.cli_errors import TRACEBACK_VAR, ConfigError, exit_on_config_error
 from lgrasp_env.exceptions import LGraspError, UnknownNameError
 
@@ -130,7 +130,7 @@ def resolve_policies(
     loads. Returns the labels, why defaults were skipped, and the privileged labels (those
     that read ground truth, like the oracle)."""
     import policies
-    from benchmarks.policy_loading import load_policy
+    from benchmarks.running.policy_loading import load_policy
 
     explicit = bool(requested)
     names = list(requested) if explicit else list(policies.default_policies())
@@ -189,7 +189,7 @@ def make_tasks(config: RunConfig, policy_labels: list[str]) -> list[EpisodeTask]
     """Seed-major order, so a partial run covers every cell about equally. Every episode
     runs nominal; --prompt-swap adds its swap partner (Cluttered envs), --randomize its
     randomised twin; --attempts and --verdict apply to all of them."""
-    from benchmarks.episode_variants import NOMINAL, PROMPT_SWAP, RANDOMIZED, is_cluttered
+    from benchmarks.running.episode_variants import NOMINAL, PROMPT_SWAP, RANDOMIZED, is_cluttered
 
     variants = {
         env_id: [NOMINAL]
@@ -218,7 +218,7 @@ def make_tasks(config: RunConfig, policy_labels: list[str]) -> list[EpisodeTask]
 def prepare(config: RunConfig) -> RunPlan:
     """Check everything that can be checked before any work (raises ``LGraspError``s that
     name the field and the valid choices); writes nothing."""
-    from benchmarks import run_plan
+    from benchmarks.running import run_plan
 
     run_plan.check_counts(config)
     run_plan.check_objects(config.object_set, config.object_split)
@@ -242,12 +242,12 @@ def execute(plan: RunPlan) -> Path:
     """Run the checked plan: episodes, then the report."""
     from tqdm import tqdm
 
-    from benchmarks import run_plan
-    from benchmarks.parallel import run_tasks
     from benchmarks.reporting.run_report import run_notes, run_title, write_run_report
     from benchmarks.reproducibility_check import pick_tasks, replay
-    from benchmarks.results_store import ResultsStore
-    from benchmarks.run_header import build_header
+    from benchmarks.running import run_plan
+    from benchmarks.running.parallel import run_tasks
+    from benchmarks.running.results_store import ResultsStore
+    from benchmarks.running.run_header import build_header
 
     config, labels, out = plan.config, plan.labels, plan.out
     store = ResultsStore(out)
@@ -347,7 +347,7 @@ def execute(plan: RunPlan) -> Path:
 
 
 def _key(record: dict[str, Any]) -> tuple[str, str, str, str, int, str, int, str]:
-    from benchmarks.results_store import record_key
+    from benchmarks.running.results_store import record_key
 
     return record_key(record)
 

@@ -13,9 +13,9 @@ from pathlib import Path
 
 import pytest
 
-from benchmarks.policy_loading import load_policy
-from benchmarks.results_store import read_records
 from benchmarks.run import RunConfig, run
+from benchmarks.running.policy_loading import load_policy
+from benchmarks.running.results_store import read_records
 from lgrasp_env.exceptions import AssetError, UnknownNameError
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -261,7 +261,7 @@ def test_entry_point_and_module_specs(tmp_path: Path, monkeypatch: pytest.Monkey
     (dist / "METADATA").write_text("Metadata-Version: 2.1\nName: plugin-policies\nVersion: 0.1\n")
     (dist / "entry_points.txt").write_text("[lgrasp_env.policies]\nfixed = plugin_policies:Fixed\n")
     monkeypatch.syspath_prepend(str(tmp_path))
-    from benchmarks.policy_loading import valid_policy_names
+    from benchmarks.running.policy_loading import valid_policy_names
 
     assert "fixed" in valid_policy_names()
     assert load_policy("fixed").act({}) == [1.0, 2.0, 0.0, 3.0, 4.0]

@@ -10,10 +10,10 @@ import gymnasium as gym
 import numpy as np
 import pytest
 
-from benchmarks.episode_runner import EpisodeRunner, EpisodeTask
 from benchmarks.reporting.variant_tables import variant_sections
-from benchmarks.results_store import read_records
 from benchmarks.run import RunConfig, prepare, run
+from benchmarks.running.episode_runner import EpisodeRunner, EpisodeTask
+from benchmarks.running.results_store import read_records
 from lgrasp_env.cli_errors import ConfigError
 from lgrasp_env.envs import shake_verdict as sv
 from lgrasp_env.exceptions import EnvArgumentError, UnknownNameError
@@ -23,7 +23,7 @@ CLUTTERED = "LangGrasp-Cluttered-v0"
 
 
 def test_swap_keeps_the_images_and_names_another_object(cluttered_env) -> None:
-    from benchmarks.episode_variants import swap_target
+    from benchmarks.running.episode_variants import swap_target
 
     obs, info = cluttered_env.reset(seed=3)
     other = swap_target(cluttered_env, 3)

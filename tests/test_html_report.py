@@ -14,8 +14,8 @@ import pytest
 from benchmarks.reporting.headless_chromium import HeadlessChromium, find_chromium
 from benchmarks.reporting.report_gallery import outcome_of, replayable, select_gallery
 from benchmarks.reporting.screenshot_report import PLAY_FIRST_VIDEO
-from benchmarks.results_store import read_records
 from benchmarks.run import RunConfig, run
+from benchmarks.running.results_store import read_records
 
 ROOT = Path(__file__).resolve().parent.parent
 POLICIES = ("oracle", "random")

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 import torch
 
-from benchmarks.episode_runner import LOW_CONFIDENCE, EpisodeRunner, EpisodeTask
+from benchmarks.running.episode_runner import LOW_CONFIDENCE, EpisodeRunner, EpisodeTask
 from policies.learned_policy import FALLBACK_OPENING, LearnedGraspPolicy
 from policies.models import GraspMaps
 

@@ -14,8 +14,8 @@ import numpy as np
 import pytest
 
 import lgrasp_env
+from benchmarks.data.scene_workers import RETRY_SEED_OFFSET
 from benchmarks.make_dataset import MakeDatasetArgs, make_dataset, plan_scene
-from benchmarks.scene_workers import RETRY_SEED_OFFSET
 from lgrasp_env.datasets import read_manifest, read_sample, read_split
 from lgrasp_env.exceptions import LGraspError
 from lgrasp_env.metrics import evaluate_predictions

@@ -14,15 +14,15 @@ from pathlib import Path
 
 import pytest
 
-from benchmarks.episode_runner import EpisodeRunner, EpisodeTask
 from benchmarks.policy_server import (
     PolicyServer,
     PolicyUnavailableError,
     RemotePolicy,
     split_address,
 )
-from benchmarks.results_store import ResultsStore, read_records
 from benchmarks.run import RunConfig, run
+from benchmarks.running.episode_runner import EpisodeRunner, EpisodeTask
+from benchmarks.running.results_store import ResultsStore, read_records
 
 zmq = pytest.importorskip("zmq")
 ROOT = Path(__file__).resolve().parent.parent

@@ -8,8 +8,8 @@ from pathlib import Path
 
 import pytest
 
-from benchmarks.results_store import read_records
 from benchmarks.run import RunConfig, run
+from benchmarks.running.results_store import read_records
 
 ENVS = ("LangGrasp-Single-v0",)
 TIMEOUT_S = 4.0

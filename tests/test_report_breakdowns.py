@@ -13,7 +13,7 @@ from benchmarks.reporting.breakdown_tables import (
     write_breakdown_csv,
 )
 from benchmarks.reporting.section_rendering import section_html, sections_markdown
-from benchmarks.statistics import wilson_interval
+from benchmarks.reporting.statistics import wilson_interval
 
 ENVS = ["LangGrasp-Single-v0", "LangGrasp-Cluttered-v0"]
 

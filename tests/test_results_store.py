@@ -7,7 +7,7 @@ from pathlib import Path
 
 import pytest
 
-from benchmarks.results_store import CorruptResultsError, ResultsStore, read_records
+from benchmarks.running.results_store import CorruptResultsError, ResultsStore, read_records
 
 
 def make_record(env: str, policy: str, seed: int, success: bool = True) -> dict:
@@ -102,8 +102,8 @@ def test_compare_runs_ignores_timings_and_reports_differences(tmp_path: Path) ->
 
 
 def test_reproducibility_check_picks_latest_of_each_stretch() -> None:
-    from benchmarks.episode_runner import EpisodeTask
     from benchmarks.reproducibility_check import differing_fields, pick_tasks, summary_lines
+    from benchmarks.running.episode_runner import EpisodeTask
 
     tasks = [
         EpisodeTask("LangGrasp-Single-v0", "primitives", "all", "oracle", s) for s in range(10)
@@ -123,7 +123,7 @@ def test_reproducibility_check_picks_latest_of_each_stretch() -> None:
 def test_a_second_writer_of_the_same_folder_is_refused_naming_the_holder(tmp_path: Path) -> None:
     import os
 
-    from benchmarks.results_store import OutputInUseError
+    from benchmarks.running.results_store import OutputInUseError
 
     first = ResultsStore(tmp_path)
     first.append(make_record("LangGrasp-Single-v0", "oracle", 0))
@@ -143,11 +143,11 @@ def test_the_lock_of_a_killed_run_is_released(tmp_path: Path) -> None:
     import subprocess
     import sys
 
-    from benchmarks.results_store import OutputInUseError
+    from benchmarks.running.results_store import OutputInUseError
 
     root = Path(__file__).resolve().parents[1]
     holder = subprocess.Popen(
-        [sys.executable, "-c", "import sys, time\nfrom benchmarks.results_store import "
+        [sys.executable, "-c", "import sys, time\nfrom benchmarks.running.results_store import "
          f"ResultsStore\ns = ResultsStore({str(tmp_path)!r})\nprint('held', flush=True)\n"
          "time.sleep(120)"],
         cwd=root, stdout=subprocess.PIPE, text=True,

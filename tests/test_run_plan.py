@@ -14,7 +14,7 @@ import pytest
 
 from benchmarks.report import plot_success, summary_markdown
 from benchmarks.run import RunConfig
-from benchmarks.run_plan import default_out
+from benchmarks.running.run_plan import default_out
 
 ROOT = Path(__file__).resolve().parent.parent
 ENVS = ["LangGrasp-Single-v0", "LangGrasp-Cluttered-v0"]
@@ -99,8 +99,8 @@ def test_chart_has_a_title_and_no_empty_right_side(tmp_path: Path):
 def test_video_of_an_episode_is_an_mp4_of_the_motion_with_a_caption(tmp_path: Path):
     import imageio.v2 as imageio
 
-    from benchmarks.episode_runner import EpisodeRunner, EpisodeTask
     from benchmarks.episode_video import FPS, save_videos
+    from benchmarks.running.episode_runner import EpisodeRunner, EpisodeTask
 
     runner = EpisodeRunner()
     record = runner.run(EpisodeTask("LangGrasp-Single-v0", "primitives", "all", "oracle", 1))

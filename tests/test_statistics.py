@@ -6,7 +6,7 @@ import math
 
 import pytest
 
-from benchmarks.statistics import (
+from benchmarks.reporting.statistics import (
     binomial_two_sided_p,
     mcnemar_exact,
     wilson_half_width_bound,

@@ -1,1 +1,2 @@
-"""Run reports: summary sections, breakdowns, the HTML page."""
+"""Run reports: summary sections, breakdowns, the HTML page, and the statistics behind them
+(Wilson intervals, exact McNemar)."""

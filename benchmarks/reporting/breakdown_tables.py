@@ -15,7 +15,7 @@ from pathlib import Path
 from typing import Any
 
 from benchmarks.reporting.report_section import ReportSection
-from benchmarks.statistics import Interval, wilson_interval
+from benchmarks.reporting.statistics import Interval, wilson_interval
 
 UNKNOWN = "—"  # an episode that ended before the scene existed (env_error) has no metadata
 

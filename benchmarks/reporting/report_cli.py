@@ -38,8 +38,8 @@ class ReportConfig:
 def rebuild_report(config: ReportConfig) -> str:
     """Write the report files; returns the summary.md text."""
     from benchmarks.reporting.run_report import run_notes, run_title, write_run_report
-    from benchmarks.results_store import ResultsStore, record_key
     from benchmarks.run import RunConfig, make_tasks
+    from benchmarks.running.results_store import ResultsStore, record_key
 
     header_path, episodes = config.out / "run.json", config.out / "episodes.jsonl"
     for path in (header_path, episodes):

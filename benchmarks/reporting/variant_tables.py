@@ -21,7 +21,7 @@ from collections.abc import Callable, Sequence
 from typing import Any
 
 from benchmarks.reporting.report_section import ReportSection
-from benchmarks.statistics import Interval, mcnemar_exact, wilson_interval
+from benchmarks.reporting.statistics import Interval, mcnemar_exact, wilson_interval
 
 Record = dict[str, Any]
 

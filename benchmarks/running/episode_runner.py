@@ -18,7 +18,7 @@ from typing import Any
 
 import numpy as np
 
-from benchmarks.episode_variants import (
+from benchmarks.running.episode_variants import (
     NO_SWAP_TARGET,
     NOMINAL,
     PROMPT_SWAP,
@@ -131,7 +131,7 @@ class EpisodeRunner:
 
     def policy(self, spec: str) -> Any:
         if spec not in self._policies:
-            from benchmarks.policy_loading import load_policy
+            from benchmarks.running.policy_loading import load_policy
 
             self._policies[spec] = load_policy(self.policy_specs.get(spec, spec))
         return self._policies[spec]

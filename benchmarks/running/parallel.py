@@ -1,7 +1,7 @@
 """Run episode tasks serially, on a local process pool, or on Ray; records stream back.
 
 Each worker process owns one ``EpisodeRunner`` (one env per env id, built once), supervised
-from here (``benchmarks.supervised_runner``). Because an episode is fully determined by its
+from here (``benchmarks.running.supervised_runner``). Because an episode is fully determined by its
 ``EpisodeTask``, the backend and worker count change only the order in which records arrive,
 never their content; the results store sorts them at the end.
 Processes are started with the ``spawn`` method, which does not inherit the parent's MuJoCo,
@@ -14,8 +14,8 @@ import os
 from collections.abc import Iterator, Sequence
 from typing import Any, Literal
 
-from benchmarks.episode_runner import EpisodeTask
-from benchmarks.supervised_runner import (
+from benchmarks.running.episode_runner import EpisodeTask
+from benchmarks.running.supervised_runner import (
     DEFAULT_POLICY_TIMEOUT_S,
     SupervisedRunner,
     limit_threads,

@@ -17,8 +17,8 @@ from collections.abc import Iterable, Iterator
 from pathlib import Path
 from typing import Any
 
-from benchmarks.episode_runner import RETRIED_ON_RESUME
-from benchmarks.output_lock import OutputInUseError, OutputLock  # noqa: F401  (re-exported)
+from benchmarks.running.episode_runner import RETRIED_ON_RESUME
+from benchmarks.running.output_lock import OutputInUseError, OutputLock  # noqa: F401  (re-exported)
 from lgrasp_env.exceptions import LGraspError
 
 EPISODES_FILE = "episodes.jsonl"

@@ -84,7 +84,7 @@ def check_objects(object_set: str, object_split: str) -> None:
 
 
 def is_cluttered(env_id: str) -> bool:
-    from benchmarks.episode_variants import is_cluttered as env_is_cluttered
+    from benchmarks.running.episode_variants import is_cluttered as env_is_cluttered
 
     try:
         return env_is_cluttered(env_id)

@@ -19,7 +19,7 @@ from collections.abc import Iterator, Sequence
 from multiprocessing.connection import Connection, wait
 from typing import Any
 
-from benchmarks.episode_runner import (
+from benchmarks.running.episode_runner import (
     ENV_ERROR,
     POLICY_CRASH,
     POLICY_TIMEOUT,

@@ -35,13 +35,21 @@ def test_a_saved_model_loads_with_the_same_arrays_and_skips_the_build(tmp_path):
     assert not list(path.parent.glob("*.tmp"))
 
 
-def test_a_damaged_file_is_rebuilt(tmp_path):
+def test_a_damaged_file_is_rebuilt_quietly(tmp_path, monkeypatch, capfd):
+    monkeypatch.chdir(tmp_path)  # where MuJoCo would write MUJOCO_LOG.TXT
     calls: list[int] = []
     path = tmp_path / "sphere.mjb"
     path.write_bytes(b"not a MuJoCo binary")
-    model = cached_model(path, _counting_build(calls))
+    handler = mujoco.get_mju_user_warning()  # as in a process that has built no env yet
+    mujoco.set_mju_user_warning(None)
+    try:
+        model = cached_model(path, _counting_build(calls))
+    finally:
+        mujoco.set_mju_user_warning(handler)
     assert calls == [1] and model.ngeom == 1
     assert mujoco.MjModel.from_binary_path(str(path)).ngeom == 1
+    assert not (tmp_path / "MUJOCO_LOG.TXT").exists()
+    assert "incomplete header" not in capfd.readouterr().out
 
 
 def test_an_unwritable_cache_still_returns_the_model(tmp_path, capfd):

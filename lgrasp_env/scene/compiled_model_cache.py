@@ -51,6 +51,9 @@ def cached_model(path: Path, build: Callable[[], object]):
     """The ``mujoco.MjModel`` saved at ``path``, else ``build()``'s, saved there for next time."""
     import mujoco
 
+    from lgrasp_env.mujoco_warnings import route_mujoco_warnings
+
+    route_mujoco_warnings()  # a damaged file's warning: to logging, not ./MUJOCO_LOG.TXT
     if path.is_file():
         try:
             return mujoco.MjModel.from_binary_path(str(path))

@@ -66,6 +66,20 @@ class EpisodeTask:
             self.variant, self.max_attempts, self.verdict,
         )  # fmt: skip
 
+    def record_fields(self) -> dict[str, Any]:
+        """The fields that open every record of this episode, a crashed worker's included
+        (what resume and the reports match records by)."""
+        return {
+            "env_id": self.env_id,
+            "object_set": self.object_set,
+            "object_split": self.object_split,
+            "policy": self.policy,
+            "seed": self.seed,
+            "variant": self.variant,
+            "verdict_mode": self.verdict,
+            **({"max_attempts": self.max_attempts} if self.max_attempts > 1 else {}),
+        }
+
 
 def to_jsonable(value: Any) -> Any:
     """Numpy arrays/scalars, tuples and dataclass-free containers → plain JSON values."""
@@ -139,14 +153,7 @@ class EpisodeRunner:
     def run(self, task: EpisodeTask) -> dict[str, Any]:
         """Run one episode and return its record; failures become records, never raises."""
         record: dict[str, Any] = {
-            "env_id": task.env_id,
-            "object_set": task.object_set,
-            "object_split": task.object_split,
-            "policy": task.policy,
-            "seed": task.seed,
-            "variant": task.variant,
-            "verdict_mode": task.verdict,
-            **({"max_attempts": task.max_attempts} if task.max_attempts > 1 else {}),
+            **task.record_fields(),
             "success": False,
             "failure_reason": None,
             "error": None,

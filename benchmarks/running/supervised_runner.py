@@ -185,14 +185,7 @@ class SupervisedRunner:
         assert self.task is not None
         task = self.task
         record: dict[str, Any] = {
-            "env_id": task.env_id,
-            "object_set": task.object_set,
-            "object_split": task.object_split,
-            "policy": task.policy,
-            "seed": task.seed,
-            "variant": task.variant,
-            "verdict_mode": task.verdict,
-            **({"max_attempts": task.max_attempts} if task.max_attempts > 1 else {}),
+            **task.record_fields(),
             **self._partial,
             "success": False,
             "failure_reason": reason,

@@ -243,9 +243,9 @@ def execute(plan: RunPlan) -> Path:
     from tqdm import tqdm
 
     from benchmarks.reporting.run_report import run_notes, run_title, write_run_report
-    from benchmarks.reproducibility_check import pick_tasks, replay
     from benchmarks.running import run_plan
     from benchmarks.running.parallel import run_tasks
+    from benchmarks.running.reproducibility_check import pick_tasks, replay
     from benchmarks.running.results_store import ResultsStore
     from benchmarks.running.run_header import build_header
 
@@ -326,7 +326,7 @@ def execute(plan: RunPlan) -> Path:
     )  # fmt: skip
     videos: list[Path] = []
     if config.videos > 0:
-        from benchmarks.episode_video import save_videos
+        from benchmarks.reporting.episode_video import save_videos
 
         # A video replays the record's seed and action: the nominal episodes.
         nominal = [r for r in records if r.get("variant", "nominal") == "nominal"]

@@ -102,8 +102,8 @@ def test_compare_runs_ignores_timings_and_reports_differences(tmp_path: Path) ->
 
 
 def test_reproducibility_check_picks_latest_of_each_stretch() -> None:
-    from benchmarks.reproducibility_check import differing_fields, pick_tasks, summary_lines
     from benchmarks.running.episode_runner import EpisodeTask
+    from benchmarks.running.reproducibility_check import differing_fields, pick_tasks, summary_lines
 
     tasks = [
         EpisodeTask("LangGrasp-Single-v0", "primitives", "all", "oracle", s) for s in range(10)

@@ -99,7 +99,7 @@ def test_chart_has_a_title_and_no_empty_right_side(tmp_path: Path):
 def test_video_of_an_episode_is_an_mp4_of_the_motion_with_a_caption(tmp_path: Path):
     import imageio.v2 as imageio
 
-    from benchmarks.episode_video import FPS, save_videos
+    from benchmarks.reporting.episode_video import FPS, save_videos
     from benchmarks.running.episode_runner import EpisodeRunner, EpisodeTask
 
     runner = EpisodeRunner()

@@ -1,7 +1,7 @@
 """The report's episode gallery: for each policy, a few episodes per outcome, re-simulated.
 
 Episodes are pure functions of their seed, so the gallery re-runs chosen episodes after the
-run (reset with the seed, replay the recorded action, as ``benchmarks.episode_video`` does):
+run (reset with the seed, replay the recorded action, as ``benchmarks.reporting.episode_video`` does):
 the observation with the predicted rectangle and the instruction becomes a JPEG embedded in
 the page, the executed motion an H.264 mp4 under ``OUT/report_media/`` (observation beside the
 480×480 third-person view, caption burned in). A video already there is reused, so rebuilding
@@ -104,7 +104,7 @@ def _replay_mismatch(record: dict[str, Any], info: dict[str, Any] | None) -> str
 
 
 def _video_name(record: dict[str, Any]) -> str:
-    from benchmarks.episode_snapshot import _slug
+    from benchmarks.reporting.episode_snapshot import _slug
 
     return f"{_slug(record['env_id'])}__{_slug(record['policy'])}__{record['seed']}.mp4"
 
@@ -126,8 +126,8 @@ def render_gallery(
     from tqdm import tqdm
 
     import lgrasp_env  # noqa: F401  (registers the env ids)
-    from benchmarks.episode_snapshot import annotate
-    from benchmarks.episode_video import replay_frames, write_mp4
+    from benchmarks.reporting.episode_snapshot import annotate
+    from benchmarks.reporting.episode_video import replay_frames, write_mp4
 
     media = out / MEDIA_DIR
     media.mkdir(parents=True, exist_ok=True)

@@ -31,7 +31,7 @@ def manifest_digest(header: dict[str, Any]) -> str:
 
 def run_notes(header: dict[str, Any]) -> list[str]:
     """The lines under the title: provenance, cost and the reproducibility check."""
-    from benchmarks.reproducibility_check import summary_lines
+    from benchmarks.running.reproducibility_check import summary_lines
 
     config, git = header.get("config") or {}, header.get("git") or {}
     commit = (git.get("commit") or "unknown")[:10]

@@ -3,4 +3,5 @@ one record), ``supervised_runner`` (policy calls in a supervised worker), ``para
 (process pool and Ray backends), ``results_store`` (crash-safe ``episodes.jsonl`` with resume)
 and ``output_lock`` (one writer per output folder), ``run_plan`` (checks, output folder, plan
 and command history), ``run_header`` (``run.json``), ``policy_loading`` (policy specs),
-``episode_variants`` (evaluation variants of an episode)."""
+``episode_variants`` (evaluation variants of an episode), ``reproducibility_check``
+(finished episodes replayed in fresh envs)."""

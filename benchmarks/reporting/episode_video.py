@@ -18,7 +18,7 @@ from typing import Any
 
 import numpy as np
 
-from benchmarks.episode_snapshot import _slug, annotate, select_records
+from benchmarks.reporting.episode_snapshot import _slug, annotate, select_records
 
 PANEL = 480
 CAPTION_H = 56

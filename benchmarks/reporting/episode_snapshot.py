@@ -58,9 +58,23 @@ def annotate(rgb: np.ndarray, record: dict[str, Any], banner: bool = True) -> An
     return image
 
 
+def env_for_record(envs: dict[tuple[str, str, str], Any], record: dict[str, Any], render_mode: str):
+    """The env that replays ``record``: one per (env id, object set, split), made at first need
+    and kept in ``envs`` (the caller closes them)."""
+    import gymnasium as gym
+
+    import lgrasp_env  # noqa: F401  (registers the env ids)
+
+    key = (record["env_id"], record["object_set"], record["object_split"])
+    if key not in envs:
+        envs[key] = gym.make(
+            key[0], object_set=key[1], object_split=key[2], render_mode=render_mode
+        )
+    return envs[key]
+
+
 def save_snapshots(out_dir: Path, records: Sequence[dict[str, Any]], per_cell: int) -> list[Path]:
     """Write ``OUT_DIR/<env>__<policy>__<seed>.png`` for the selected episodes."""
-    import gymnasium as gym
     from PIL import Image
 
     import lgrasp_env  # noqa: F401
@@ -69,12 +83,7 @@ def save_snapshots(out_dir: Path, records: Sequence[dict[str, Any]], per_cell: i
     envs: dict[tuple[str, str, str], Any] = {}
     written = []
     for record in select_records(records, per_cell):
-        key = (record["env_id"], record["object_set"], record["object_split"])
-        if key not in envs:
-            envs[key] = gym.make(
-                key[0], object_set=key[1], object_split=key[2], render_mode="rgb_array"
-            )
-        env = envs[key]
+        env = env_for_record(envs, record, "rgb_array")
         obs, _ = env.reset(seed=int(record["seed"]))
         panels = [annotate(np.asarray(obs["rgb"]), record)]
         action = record.get("action")

@@ -18,7 +18,12 @@ from typing import Any
 
 import numpy as np
 
-from benchmarks.reporting.episode_snapshot import _slug, annotate, select_records
+from benchmarks.reporting.episode_snapshot import (
+    _slug,
+    annotate,
+    env_for_record,
+    select_records,
+)
 
 PANEL = 480
 CAPTION_H = 56
@@ -117,7 +122,6 @@ def save_videos(
 ) -> list[Path]:
     """Write ``OUT_DIR/<env>__<policy>__<seed>.mp4`` for the first ``per_cell`` episodes of
     every (env, policy) cell, with a progress bar."""
-    import gymnasium as gym
     from tqdm import tqdm
 
     import lgrasp_env  # noqa: F401
@@ -127,15 +131,11 @@ def save_videos(
     envs: dict[tuple[str, str, str], Any] = {}
     written = []
     for record in tqdm(chosen, desc="videos", unit="video", disable=quiet, file=sys.stderr):
-        key = (record["env_id"], record["object_set"], record["object_split"])
-        if key not in envs:
-            envs[key] = gym.make(
-                key[0], object_set=key[1], object_split=key[2], render_mode="rgb_array_list"
-            )
+        env = env_for_record(envs, record, "rgb_array_list")
         path = out_dir / (
             f"{_slug(record['env_id'])}__{_slug(record['policy'])}__{record['seed']}.mp4"
         )
-        write_mp4(path, episode_frames(envs[key], record))
+        write_mp4(path, episode_frames(env, record))
         written.append(path)
     for env in envs.values():
         env.close()

@@ -121,12 +121,11 @@ def render_gallery(
     chosen = select_gallery(records, per_outcome, policies, envs)
     if not chosen:
         return []
-    import gymnasium as gym
     import numpy as np
     from tqdm import tqdm
 
     import lgrasp_env  # noqa: F401  (registers the env ids)
-    from benchmarks.reporting.episode_snapshot import annotate
+    from benchmarks.reporting.episode_snapshot import annotate, env_for_record
     from benchmarks.reporting.episode_video import replay_frames, write_mp4
 
     media = out / MEDIA_DIR
@@ -136,12 +135,7 @@ def render_gallery(
     items = []
     try:
         for record in tqdm(chosen, desc="gallery", unit="episode", disable=quiet, file=sys.stderr):
-            key = (record["env_id"], record["object_set"], record["object_split"])
-            if key not in envs_made:
-                envs_made[key] = gym.make(
-                    key[0], object_set=key[1], object_split=key[2], render_mode="rgb_array_list"
-                )
-            env = envs_made[key]
+            env = env_for_record(envs_made, record, "rgb_array_list")
             obs, _ = env.reset(seed=int(record["seed"]))
             snapshot = _jpeg(annotate(np.asarray(obs["rgb"]), record))
             video, note = None, ""

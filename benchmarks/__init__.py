@@ -13,5 +13,6 @@
 Only commands live at this level (``tests/test_benchmarks_layout.py``). Packages hold what they
 share: ``running`` (episodes, records, workers and the reproducibility check behind ``run``),
 ``reporting`` (report sections, statistics, episode pictures and videos), ``data`` (scene
-workers of the dataset commands), ``models``.
+workers of the dataset commands), ``models``, ``env_checks`` (a procedural pool's timed
+episodes in a process of its own, behind ``procedural_timing``).
 """

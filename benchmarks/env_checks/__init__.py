@@ -1,0 +1,1 @@
+"""What the env-check commands (``episode_timing``, ``procedural_timing``, ...) share."""

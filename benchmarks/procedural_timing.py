@@ -13,22 +13,13 @@ column is a control: the grasp step does not depend on the pool.
 
 from __future__ import annotations
 
-import contextlib
 import json
 import multiprocessing
-import resource
 import subprocess
 import sys
 from dataclasses import dataclass
 
-from benchmarks.env_checks.pool_episodes import (
-    close_env,
-    make_env,
-    phase_cpu,
-    serve,
-    summarize,
-    timed_episode,
-)
+from benchmarks.env_checks.pool_episodes import PoolEpisodes, serve, summarize
 
 
 @dataclass(frozen=True)
@@ -50,42 +41,27 @@ def measure(
     per_episode: bool | None,
     envs: tuple[str, ...] = ("LangGrasp-Single-v0", "LangGrasp-Cluttered-v0"),
 ) -> dict:
-    """Mean and median reset and step seconds (wall and process CPU) on the cached pass,
-    mean physics steps, and the process's peak RSS (one pool, in this process)."""
-    import policies
-    from benchmarks.episode_timing import resident_mb
-    from lgrasp_env.objects.object_set import load_object_set
-
+    """One pool in this process (``PoolEpisodes``): per env id the means and medians of the
+    timed pass's reset and step seconds (wall and process CPU), its physics steps and reset
+    phases; the largest env RSS, the process's peak and the asset cache."""
+    timing = PoolEpisodes(pool, per_episode, episodes)
     result: dict = {"pool": pool, "compile_per_episode": per_episode}
-    objects = load_object_set("procedural", pool_size=pool)
-    oracle = policies.load("oracle")
-    env_rss_mb = 0.0  # largest resident memory after a timed pass, before that env's close
+    env_rss_mb = 0.0
     for env_id in envs:
-        # Pass 1 builds (or loads) what seeds 0..episodes draw. Pass 2 is timed in a new
-        # env, so nothing the env keeps in memory between episodes is warm except what seed
-        # ``episodes`` (a first, untimed reset: GL context, first compile) drew; MuJoCo's
-        # process-wide asset cache stays warm, as it is in a long run over a small pool.
-        for timed in (False, True):
-            env = make_env(env_id, objects, per_episode)
-            seeds = [episodes, *range(episodes)] if timed else range(episodes + 1)
-            times = []
-            phases: dict[str, float] = {}
-            with phase_cpu(phases) if timed else contextlib.nullcontext():
-                times = [timed_episode(env, oracle, seed) for seed in seeds]
-            if timed:  # one env's memory: the earlier envs of this process are freed below
-                env_rss_mb = max(env_rss_mb, resident_mb())
-            close_env(env)
-        # The pools draw other objects for the same seeds, which settle for other lengths:
-        # the physics step counts say how much of a difference is the scenes'. Seed
-        # ``episodes`` ran first in the timed pass too: its phases are in the totals.
-        result[env_id] = summarize(times[1:], phases, episodes + 1)
-    result["env_rss_mb"] = round(env_rss_mb)
-    result["max_rss_mb"] = round(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024)
-    import mujoco
+        timing.prepare(env_id)
+        times = [timing.episode(seed) for seed in range(episodes)]
+        finished = timing.finish()
+        result[env_id] = summarize(times, finished["phases"], episodes + 1)
+        env_rss_mb = max(env_rss_mb, finished["env_rss_mb"])
+    return result | rounded_memory(env_rss_mb, timing.process_summary())
 
-    # Decoded meshes and textures MuJoCo keeps for recompiles (process-wide, capped).
-    result["asset_cache_mb"] = round(mujoco.mj_getCacheSize(mujoco.mj_getCache()) / 2**20)
-    return result
+
+def rounded_memory(env_rss_mb: float, process: dict[str, float]) -> dict[str, int]:
+    return {
+        "env_rss_mb": round(env_rss_mb),
+        "max_rss_mb": round(process["max_rss_mb"]),
+        "asset_cache_mb": round(process["asset_cache_mb"]),
+    }
 
 
 Run = tuple[int, bool | None]  # (pool size, per_episode: False = one shared model)
@@ -144,10 +120,7 @@ def interleaved(runs: list[Run], episodes: int, envs: tuple[str, ...]) -> list[d
                 results[index][env_id] = summarize(times[index], finished["phases"], episodes + 1)
                 env_rss[index] = max(env_rss[index], finished["env_rss_mb"])
         for index in range(len(runs)):
-            stopped = ask(index, "stop")
-            results[index]["env_rss_mb"] = round(env_rss[index])
-            results[index]["max_rss_mb"] = round(stopped["max_rss_mb"])
-            results[index]["asset_cache_mb"] = round(stopped["asset_cache_mb"])
+            results[index] |= rounded_memory(env_rss[index], ask(index, "stop"))
     except BaseException:
         for _, process in workers:  # the others wait for a command that will not come
             process.kill()

@@ -86,3 +86,30 @@ def test_a_mesh_model_holds_the_mesh_at_its_index(tmp_path, monkeypatch, index):
     model = deferred_meshes.single_mesh_model(cube.visual.mesh_file, index)
     assert model.nmesh == index + 1 and int(model.geom_dataid[0]) == index
     assert int(model.mesh_vertnum[index]) > 4  # the cube, not a placeholder
+
+
+def test_a_format_bump_retires_the_mesh_and_the_texture_binaries(tmp_path, monkeypatch):
+    from lgrasp_env.scene import compiled_model_cache
+
+    monkeypatch.setenv("LGRASP_CACHE", str(tmp_path / "cache"))
+    cube = textured_cube(tmp_path / "cube", "cube", 0)
+    texture = deferred_textures.DeferredTexture(1, cube.visual.texture_file, None)
+    deferred_meshes.single_mesh_model(cube.visual.mesh_file, 2)
+    deferred_textures.single_texture_model(texture)
+    compiles: list[str] = []
+    for module, name in ((deferred_meshes, "_compile_single_mesh"),
+                         (deferred_textures, "_compile_single_texture")):  # fmt: skip
+        original = getattr(module, name)
+
+        def counted(*args, _original=original, _name=name):
+            compiles.append(_name)
+            return _original(*args)
+
+        monkeypatch.setattr(module, name, counted)
+    deferred_meshes.single_mesh_model(cube.visual.mesh_file, 2)
+    deferred_textures.single_texture_model(texture)
+    assert compiles == []  # both from their binaries
+    monkeypatch.setattr(compiled_model_cache, "CACHE_FORMAT", compiled_model_cache.CACHE_FORMAT + 1)
+    deferred_meshes.single_mesh_model(cube.visual.mesh_file, 2)
+    deferred_textures.single_texture_model(texture)
+    assert compiles == ["_compile_single_mesh", "_compile_single_texture"]

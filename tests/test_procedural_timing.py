@@ -4,7 +4,8 @@ from __future__ import annotations
 
 import pytest
 
-from benchmarks.procedural_timing import interleave_order, interleaved, ratio_table
+from benchmarks.env_checks.pool_episodes import PoolEpisodes
+from benchmarks.procedural_timing import interleave_order, interleaved, measure, ratio_table
 
 
 def test_the_order_reverses_every_seed_so_each_run_sits_at_each_end_equally():
@@ -57,6 +58,16 @@ def test_interleaved_runs_every_pool_in_its_own_process_and_reports_each():
         results[0]["LangGrasp-Single-v1"]["step_steps"]
         == results[1]["LangGrasp-Single-v1"]["step_steps"]
     )
+    # The same episodes as one pool timed alone in this process (``--no-interleave``).
+    alone = measure(3, 2, None, ("LangGrasp-Single-v1",))["LangGrasp-Single-v1"]
+    for key in ("reset_steps", "step_steps"):
+        assert alone[key] == results[2]["LangGrasp-Single-v1"][key]
+
+
+def test_pool_episodes_refuse_an_episode_outside_prepare_and_finish():
+    timing = PoolEpisodes(2, None, 1)
+    with pytest.raises(RuntimeError, match="prepare"):
+        timing.episode(0)
 
 
 def test_a_failing_pool_process_is_reported_with_its_pool_not_hung():

@@ -107,49 +107,85 @@ def summarize(times: Sequence[EpisodeTimes], phases: dict[str, float], resets: i
     return out
 
 
-def serve(connection, pool: int, per_episode: bool | None, episodes: int) -> None:
-    """A pool's process (spawned): answers ``("prepare", env_id)`` by building what seeds
-    0..episodes draw in a first, untimed pass and opening a new env for the timed one (seed
-    ``episodes`` first, untimed: GL context, first compile); ``("episode", seed)`` with that
-    seed's ``EpisodeTimes``; ``("finish", None)`` with the env's phase CPU and RSS, closing
-    it; ``("stop", None)`` ends. Any error is answered as ``("error", traceback)``."""
-    try:
+class PoolEpisodes:
+    """One pool's timed episodes, an env id at a time, in this process.
+
+    ``prepare(env_id)`` runs seeds 0..episodes once untimed in a first env, which builds (or
+    loads) what they draw, closes it, and opens a new env for the timed pass, whose first
+    reset (seed ``episodes``: GL context, first compile) is untimed too. Nothing the env
+    keeps between episodes is warm then; MuJoCo's process-wide asset cache is, as in a long
+    run over a small pool. ``episode(seed)`` times one; ``finish()`` closes the env and says
+    its reset phases' CPU and resident memory.
+    """
+
+    def __init__(self, pool: int, per_episode: bool | None, episodes: int):
         import policies
-        from benchmarks.episode_timing import resident_mb
         from lgrasp_env.objects.object_set import load_object_set
 
-        objects = load_object_set("procedural", pool_size=pool)
-        oracle = policies.load("oracle")
-        env, phases = None, {}
-        phase_context: contextlib.AbstractContextManager = contextlib.nullcontext()
+        self.pool, self.per_episode, self.episodes = pool, per_episode, episodes
+        self.objects = load_object_set("procedural", pool_size=pool)
+        self.oracle = policies.load("oracle")
+        self._env = None
+        self._phases: dict[str, float] = {}
+        self._timing = contextlib.ExitStack()
+
+    def prepare(self, env_id: str) -> None:
+        if self._env is not None:
+            raise RuntimeError("finish() the previous env id first")
+        first = make_env(env_id, self.objects, self.per_episode)
+        for seed in range(self.episodes + 1):
+            timed_episode(first, self.oracle, seed)
+        close_env(first)
+        self._env, self._phases = make_env(env_id, self.objects, self.per_episode), {}
+        self._timing.enter_context(phase_cpu(self._phases))
+        timed_episode(self._env, self.oracle, self.episodes)
+
+    def episode(self, seed: int) -> EpisodeTimes:
+        if self._env is None:
+            raise RuntimeError("prepare(env_id) first")
+        return timed_episode(self._env, self.oracle, seed)
+
+    def finish(self) -> dict[str, Any]:
+        """``phases``: CPU seconds of each reset phase over the timed env's resets (its first
+        included); ``env_rss_mb``: resident memory before the close (earlier envs of this
+        process closed and their freed heap returned, not their fragments)."""
+        from benchmarks.episode_timing import resident_mb
+
+        self._timing.close()
+        summary = {"phases": dict(self._phases), "env_rss_mb": resident_mb()}
+        close_env(self._env)
+        self._env = None
+        return summary
+
+    def process_summary(self) -> dict[str, float]:
+        """The process's peak RSS and MuJoCo's asset cache (process-wide, capped), MiB."""
+        import resource
+
+        import mujoco
+
+        cache = mujoco.mj_getCacheSize(mujoco.mj_getCache())
+        peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+        return {"max_rss_mb": peak, "asset_cache_mb": cache / 2**20}
+
+
+def serve(connection, pool: int, per_episode: bool | None, episodes: int) -> None:
+    """A pool's process (spawned), driving a ``PoolEpisodes``: ``("prepare", env_id)`` is
+    answered ``("ready", None)``, ``("episode", seed)`` with that seed's ``EpisodeTimes``,
+    ``("finish", None)`` and ``("stop", None)`` (which ends it) with their summaries. Any error
+    is answered as ``("error", traceback)``."""
+    try:
+        timing = PoolEpisodes(pool, per_episode, episodes)
         while True:
             command, value = connection.recv()
             if command == "prepare":
-                first = make_env(value, objects, per_episode)
-                for seed in range(episodes + 1):
-                    timed_episode(first, oracle, seed)
-                close_env(first)
-                env, phases = make_env(value, objects, per_episode), {}
-                phase_context = phase_cpu(phases)
-                phase_context.__enter__()
-                timed_episode(env, oracle, episodes)
+                timing.prepare(value)
                 connection.send(("ready", None))
             elif command == "episode":
-                connection.send(("times", timed_episode(env, oracle, int(value))))
+                connection.send(("times", timing.episode(int(value))))
             elif command == "finish":
-                phase_context.__exit__(None, None, None)
-                summary: dict[str, Any] = {"phases": dict(phases), "env_rss_mb": resident_mb()}
-                close_env(env)
-                env = None
-                connection.send(("finished", summary))
+                connection.send(("finished", timing.finish()))
             elif command == "stop":
-                import resource
-
-                import mujoco
-
-                cache = mujoco.mj_getCacheSize(mujoco.mj_getCache())
-                peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
-                connection.send(("stopped", {"max_rss_mb": peak, "asset_cache_mb": cache / 2**20}))
+                connection.send(("stopped", timing.process_summary()))
                 return
             else:
                 raise ValueError(f"unknown command {command!r}")

@@ -38,13 +38,14 @@ def _digest_of(path: str, size: int, mtime_ns: int) -> str:
 
 
 def binary_path(folder: str, stem: str) -> Path:
-    """``LGRASP_CACHE/<folder>/<stem>-mujoco<version>.mjb`` (MuJoCo's binary format changes
-    between versions, so each version keeps its own files)."""
+    """``LGRASP_CACHE/<folder>/<stem>-v<CACHE_FORMAT>-mujoco<version>.mjb`` (MuJoCo's binary
+    format changes between versions, so each version keeps its own files; a bump of
+    ``CACHE_FORMAT`` retires every file of this module at once)."""
     import mujoco
 
     from lgrasp_env.paths import cache_dir
 
-    return cache_dir() / folder / f"{stem}-mujoco{mujoco.__version__}.mjb"
+    return cache_dir() / folder / f"{stem}-v{CACHE_FORMAT}-mujoco{mujoco.__version__}.mjb"
 
 
 def cached_model(path: Path, build: Callable[[], object]):

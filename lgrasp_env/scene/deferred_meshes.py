@@ -72,8 +72,7 @@ def single_mesh_model(path: Path, index: int = 0):
     static geom drawing it with an object visual geom's identity pose; loaded from a binary
     copy in the cache when one exists (about a millisecond, against ~0.05 s to parse a
     16k-vertex OBJ), else compiled and saved (``compiled_model_cache``)."""
-    stem = file_digest(path) if index == 0 else f"{file_digest(path)}-at{index}"
-    cached = binary_path("visual_meshes", stem)
+    cached = binary_path("visual_meshes", f"{file_digest(path)}-at{index}")
     return cached_model(cached, lambda: _compile_single_mesh(path, index))
 
 

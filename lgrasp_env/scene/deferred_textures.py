@@ -21,12 +21,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from lgrasp_env.objects.texture_loading import add_texture
-from lgrasp_env.scene.compiled_model_cache import (
-    CACHE_FORMAT,
-    binary_path,
-    cached_model,
-    file_digest,
-)
+from lgrasp_env.scene.compiled_model_cache import binary_path, cached_model, file_digest
 from lgrasp_env.scene.one_time_compile import compile_without_asset_cache, release_free_heap
 
 PLACEHOLDER_RGB = b"\xff\xff\xff"  # white: the material's colour shows through untextured
@@ -64,7 +59,7 @@ def single_texture_model(texture: DeferredTexture):
         import PIL
 
         side = f"max{texture.max_side}-pil{PIL.__version__}"
-    stem = f"{file_digest(texture.path)}-{side}-at{texture.index}-v{CACHE_FORMAT}"
+    stem = f"{file_digest(texture.path)}-{side}-at{texture.index}"
     return cached_model(binary_path("textures", stem), lambda: _compile_single_texture(texture))
 
 

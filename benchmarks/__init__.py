@@ -6,7 +6,8 @@
 - Data: ``make_dataset`` (Grasp-Anything / LGD layouts), ``add_instance_masks``,
   ``show_dataset``, ``show_procedural``.
 - Models: ``score_models`` (the rectangle metric), ``model_speed`` (latency),
-  ``models.training_speed``, ``models.show_predictions``.
+  ``models.training_speed``, ``models.show_predictions``, ``models.grounding_check`` (does
+  the top-1 grasp land on the named object, and move when another object is named).
 - Env checks: ``episode_timing`` (episode against raw physics + render), ``procedural_timing``
   (against the pool size), ``check_resets``, ``render_cost``.
 

@@ -1,0 +1,190 @@
+"""Does a grasp model follow the instruction? Grounding apart from grasp quality:
+
+    python -m benchmarks.models.grounding_check --data DIR [--models graspmamba ggcnn ...]
+
+On the test splits' scenes that name two or more objects (cluttered scenes), every sample's
+top-1 grasp centre is looked up in the scene's instance mask. Each sample is paired with the
+next named object of its scene (cyclically), whose sample asks for another object in the same
+image. Reported per split, as shares of the samples:
+
+- ``on target``: the centre lies on the named object (grounded, whatever the grasp's
+  quality); ``on another`` and ``on nothing`` (table or an unlisted object) are the rest;
+- ``same pick``: the partner's instruction lands on the same object as this one's (the
+  instruction changed, the pick did not: a text-blind model scores 1 wherever it hits an
+  object, a grounded one 0);
+- ``chance``: the mean of 1 / (listed objects in view), what a text-blind pick of a random
+  object would score on ``on target``.
+
+A low ``on target`` with a low ``same pick`` is a model that reads the instruction but
+cannot place it; a high ``same pick`` is one that ignores it; a high ``on nothing`` is one
+that finds no object to grasp. The dataset needs instance masks (``make_dataset`` writes them;
+``benchmarks.add_instance_masks`` adds them). The top-1 grasp uses the policy's best-pixel
+fallback, so every sample has a centre. Prints a Markdown table and writes ``--out`` (JSON).
+"""
+
+from __future__ import annotations
+
+import json
+from collections import defaultdict
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import tyro
+
+SHARES = ("on_target", "on_other", "on_nothing", "same_pick", "chance")
+
+
+@dataclass(frozen=True)
+class GroundingConfig:
+    data: Path
+    """Dataset root in the Grasp-Anything layout, with instance masks."""
+    models: tuple[str, ...] = ("graspmamba", "graspmamba-nofusion", "grconvnet", "ggcnn")
+    """Registered learned-policy names or checkpoint paths (map models: the ones that decode
+    four grasp maps)."""
+    splits: tuple[str, ...] = ("test_seen", "test_unseen")
+    """Splits to check."""
+    max_samples: int | None = None
+    """Check only the first N samples of each split that have a partner (None: all)."""
+    batch_size: int = 16
+    """Inference batch size."""
+    threads: int = 2
+    """torch CPU threads."""
+    out: Path | None = None
+    """JSON file for the results."""
+
+    def __post_init__(self) -> None:
+        for name in ("batch_size", "threads", "max_samples"):
+            value = getattr(self, name)
+            if value is None and name == "max_samples":
+                continue
+            if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+                raise ValueError(f"{name} must be an integer >= 1, got {value!r}")
+        if not self.models or not self.splits:
+            raise ValueError("models and splits must each name at least one")
+
+
+def scene_partners(stems: list[str]) -> list[tuple[int, int]]:
+    """(sample, partner) index pairs: in every scene with two or more samples, each sample is
+    paired with the next one of its scene (cyclically, in split order)."""
+    from lgrasp_env.datasets import parse_stem
+
+    by_scene: dict[str, list[int]] = defaultdict(list)
+    for index, stem in enumerate(stems):
+        by_scene[parse_stem(stem)[0]].append(index)
+    pairs = []
+    for members in by_scene.values():
+        if len(members) >= 2:
+            pairs += [(m, members[(k + 1) % len(members)]) for k, m in enumerate(members)]
+    return sorted(pairs)
+
+
+def label_at(labels: Any, x: float, y: float) -> int:
+    """The instance label under continuous pixel (x, y): pixel (r, c) covers [c, c+1) x [r, r+1);
+    a point off the image reads the nearest edge pixel."""
+    height, width = labels.shape[-2:]
+    row = min(max(int(y), 0), height - 1)
+    col = min(max(int(x), 0), width - 1)
+    return int(labels[row, col])
+
+
+def check_split(
+    policy: Any, data: Path, split: str, cfg: GroundingConfig, label: str = ""
+) -> dict[str, float]:
+    """The grounding shares of one model on one split (see the module docstring)."""
+    import numpy as np
+    import torch
+    from tqdm import tqdm
+
+    from lgrasp_env.datasets import parse_stem
+    from policies.data import GraspAnythingDataset
+    from policies.models.grasp_decoding import decode_output
+
+    dataset = GraspAnythingDataset(
+        data, split, policy.image_size, False, policy.use_depth, masks=True
+    )
+    pairs = scene_partners(dataset.stems)
+    if cfg.max_samples is not None:
+        pairs = pairs[: cfg.max_samples]
+    if not pairs:
+        raise ValueError(f"split {split!r} of {data} has no scene naming two or more objects")
+    needed = sorted({index for pair in pairs for index in pair})
+    hit: dict[int, int] = {}  # sample -> the label under its top-1 centre
+    in_view: dict[int, int] = {}  # sample -> listed objects in its view
+    for start in tqdm(
+        range(0, len(needed), cfg.batch_size), desc=f"{label or policy.name} {split}"
+    ):
+        chunk = needed[start : start + cfg.batch_size]
+        items = [dataset[i] for i in chunk]
+        images = torch.stack([item["image"] for item in items]).to(policy.device)
+        text = policy.text_encoder.encode([item["instruction"] for item in items])
+        with torch.no_grad():
+            maps = policy.model(images, text.to(policy.device))
+        grasps = decode_output(policy.model, maps, 1, policy.fallback)
+        for index, item, best in zip(chunk, items, grasps, strict=True):
+            labels = item["instance_labels"].numpy()
+            hit[index] = label_at(labels, best[0].x, best[0].y)
+            in_view[index] = int(np.unique(labels[labels > 0]).size)
+    counts: dict[str, float] = dict.fromkeys(SHARES, 0.0)
+    for i, j in pairs:
+        target = parse_stem(dataset.stems[i])[1] + 1  # labels: k + 1 is the scene's object k
+        counts["on_target"] += hit[i] == target
+        counts["on_other"] += hit[i] not in (0, target)
+        counts["on_nothing"] += hit[i] == 0
+        counts["same_pick"] += hit[i] != 0 and hit[i] == hit[j]
+        counts["chance"] += 1.0 / max(in_view[i], 1)
+    n = len(pairs)
+    return {**{key: value / n for key, value in counts.items()}, "n": n}
+
+
+def check(cfg: GroundingConfig) -> list[dict[str, Any]]:
+    import torch
+
+    from benchmarks.score_models import _checkpoint
+    from policies.checkpoint_file import read_checkpoint
+    from policies.learned_policy import LearnedGraspPolicy
+    from policies.text_encoders import build_text_encoder
+
+    torch.set_num_threads(cfg.threads)
+    encoders: dict[tuple[str, str | None], Any] = {}
+    results = []
+    for model in cfg.models:
+        path = _checkpoint(model)
+        ckpt = read_checkpoint(path)
+        if ckpt["model"] in ("lgd", "llgd"):
+            raise ValueError(f"{model!r}: a generative model; grounding_check reads map models")
+        key = (ckpt["text_encoder"], ckpt.get("text_encoder_path"))
+        if key not in encoders:
+            encoders[key] = build_text_encoder(*key, "cpu")
+        policy = LearnedGraspPolicy.from_checkpoint(path, "cpu", encoders[key])
+        row: dict[str, Any] = {"model": model, "checkpoint": str(path)}
+        for split in cfg.splits:
+            row[split] = check_split(policy, cfg.data, split, cfg, model)
+        results.append(row)
+    return results
+
+
+def markdown(results: list[dict[str, Any]], splits: tuple[str, ...]) -> str:
+    lines = [
+        "| model | split | on target | on another | on nothing | same pick | chance | n |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    for row in results:
+        for split in splits:
+            s = row[split]
+            shares = " | ".join(f"{s[key]:.3f}" for key in SHARES)
+            lines.append(f"| {row['model']} | {split} | {shares} | {s['n']} |")
+    return "\n".join(lines)
+
+
+def main() -> None:
+    cfg = tyro.cli(GroundingConfig)
+    results = check(cfg)
+    print(markdown(results, cfg.splits))
+    if cfg.out is not None:
+        cfg.out.parent.mkdir(parents=True, exist_ok=True)
+        cfg.out.write_text(json.dumps(results, indent=2))
+
+
+if __name__ == "__main__":
+    main()

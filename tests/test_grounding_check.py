@@ -1,0 +1,152 @@
+"""benchmarks.models.grounding_check: which object the top-1 grasp lands on, with the sample's
+own instruction and with another object's, on real scenes with instance masks."""
+
+from __future__ import annotations
+
+import warnings
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from benchmarks.models.grounding_check import (
+    GroundingConfig,
+    check,
+    label_at,
+    markdown,
+    scene_partners,
+)
+from lgrasp_env.datasets import write_instance_mask, write_scene, write_split
+
+pytestmark = pytest.mark.usefixtures("one_torch_thread")
+SIZE = 64
+
+
+def test_partners_pair_each_sample_with_the_next_of_its_scene():
+    stems = ["a_0", "b_0", "a_1", "c_0", "a_2", "c_1"]
+    # Scene a (0, 2, 4) cycles, c (3, 5) swaps, b has one sample and is left out.
+    assert scene_partners(stems) == [(0, 2), (2, 4), (3, 5), (4, 0), (5, 3)]
+    assert scene_partners(["a_0", "b_0"]) == []
+
+
+def test_label_lookup_uses_continuous_pixels_and_clips_to_the_image():
+    labels = np.zeros((4, 4), dtype=np.int64)
+    labels[1, 2] = 7  # pixel (r=1, c=2) covers x in [2, 3), y in [1, 2)
+    assert label_at(labels, 2.0, 1.0) == 7
+    assert label_at(labels, 2.99, 1.99) == 7
+    assert label_at(labels, 3.0, 1.5) == 0
+    labels[3, 0] = 5
+    assert label_at(labels, -2.0, 9.0) == 5  # off the image: the nearest edge pixel
+
+
+def _two_block_dataset(root: Path, scenes: int = 4) -> Path:
+    """Scenes of a red and a blue block, each named by its colour, with instance masks."""
+    rng = np.random.default_rng(0)
+    stems = []
+    for i in range(scenes):
+        rgb = np.full((SIZE, SIZE, 3), 90, dtype=np.uint8)
+        labels = np.zeros((SIZE, SIZE), dtype=np.uint8)
+        left = rng.integers(6, 14)
+        boxes = [(16, left), (40, left + 26)]  # (row, col) of each 12x12 block's corner
+        samples = {}
+        for k, ((r, c), colour) in enumerate(
+            zip(boxes, ((220, 30, 30), (30, 30, 220)), strict=True)
+        ):
+            rgb[r : r + 12, c : c + 12] = colour
+            labels[r : r + 12, c : c + 12] = k + 1
+            rects = np.array([[c + 6.0, r + 6.0, 0.0, 10.0, 5.0]])
+            samples[k] = (f"pick up the {('red', 'blue')[k]} block", rects)
+        scene_id = f"{i:08d}"
+        stems += write_scene(
+            root, scene_id, rgb, "two blocks", ["red block", "blue block"], samples
+        )
+        write_instance_mask(root, scene_id, labels)
+    write_split(root, "test_seen", stems)
+    return root
+
+
+def test_shares_partition_the_samples_and_chance_counts_the_objects_in_view(tmp_path):
+    data = _two_block_dataset(tmp_path / "blocks")
+    cfg = GroundingConfig(data=data, models=("ggcnn",), splits=("test_seen",), threads=1)
+    (row,) = check(cfg)
+    shares = row["test_seen"]
+    assert shares["n"] == 8  # every sample of a two-object scene, once
+    assert shares["on_target"] + shares["on_other"] + shares["on_nothing"] == pytest.approx(1.0)
+    assert 0.0 <= shares["same_pick"] <= 1.0 - shares["on_nothing"]
+    assert shares["chance"] == pytest.approx(0.5)  # two listed objects in every view
+    table = markdown([row], cfg.splits)
+    assert "| ggcnn | test_seen |" in table and "| 8 |" in table
+
+
+def test_a_prediction_on_the_object_that_fills_the_view_is_scored_by_its_instruction(tmp_path):
+    """A mat (object 1) covers the uniform image but a coin (object 0) and a cup (object 2,
+    listed without a sample), so every top-1 centre lands on the mat: right for the mat's
+    sample, another object for the coin's, and the two instructions make the same pick."""
+    root = tmp_path / "fill"
+    stems = []
+    for i in range(3):
+        rgb = np.full((SIZE, SIZE, 3), 128, dtype=np.uint8)
+        labels = np.full((SIZE, SIZE), 2, dtype=np.uint8)
+        labels[30:34, 30:34] = 1
+        labels[8:12, 8:12] = 3
+        rects = np.array([[32.0, 32.0, 0.0, 10.0, 5.0]])
+        samples = {0: ("pick up the coin", rects), 1: ("pick up the mat", rects)}
+        stems += write_scene(root, f"{i:08d}", rgb, "a mat", ["coin", "mat", "cup"], samples)
+        write_instance_mask(root, f"{i:08d}", labels)
+    write_split(root, "test_seen", stems)
+    cfg = GroundingConfig(data=root, models=("ggcnn",), splits=("test_seen",), threads=1)
+    shares = check(cfg)[0]["test_seen"]
+    assert shares["n"] == 6
+    assert (shares["on_target"], shares["on_other"], shares["on_nothing"]) == (0.5, 0.5, 0.0)
+    assert shares["same_pick"] == 1.0
+    assert shares["chance"] == pytest.approx(1 / 3)
+
+
+def test_the_committed_graspmamba_follows_the_instruction_in_seen_clutter(tmp_path):
+    """Real scenes (make_dataset, scanned seen objects, cluttered): the committed GraspMamba
+    lands on the named object well above chance, and another object's instruction in the same
+    image mostly picks another object."""
+    from benchmarks.make_dataset import MakeDatasetArgs, make_dataset
+
+    data = tmp_path / "clutter"
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # --size 224: not the reference loader's 416
+        make_dataset(
+            MakeDatasetArgs(
+                out=data, samples=24, size=224, object_set="scanned", layout="packed",
+                single_fraction=0.0, test_seen_fraction=1.0, test_unseen_fraction=0.0, seed=3,
+            )
+        )  # fmt: skip
+    cfg = GroundingConfig(data=data, models=("graspmamba",), splits=("test_seen",), threads=1)
+    shares = check(cfg)[0]["test_seen"]
+    assert shares["n"] >= 20
+    assert shares["on_target"] > shares["chance"] + 0.2
+    assert shares["same_pick"] <= 0.25
+
+
+def test_a_split_without_multi_object_scenes_is_refused(tmp_path):
+    from tiny_grasp_dataset import write_bar_dataset
+
+    data = write_bar_dataset(tmp_path / "bars")
+    for scene in range(8):
+        write_instance_mask(data, f"{scene:08d}", np.zeros((SIZE, SIZE), dtype=np.uint8))
+    cfg = GroundingConfig(data=data, models=("ggcnn",), splits=("test_seen",), threads=1)
+    with pytest.raises(ValueError, match="no scene naming two or more objects"):
+        check(cfg)
+
+
+def test_a_dataset_without_masks_names_the_backfill_command(tmp_path):
+    from tiny_grasp_dataset import write_bar_dataset
+
+    data = write_bar_dataset(tmp_path / "bars")
+    cfg = GroundingConfig(data=data, models=("ggcnn",), splits=("test_seen",), threads=1)
+    with pytest.raises(Exception, match="add_instance_masks"):
+        check(cfg)
+
+
+@pytest.mark.parametrize(
+    "field, value", [("max_samples", 0), ("batch_size", 0), ("threads", -1), ("models", ())]
+)
+def test_bad_settings_name_the_field(field, value):
+    with pytest.raises(ValueError, match=field):
+        GroundingConfig(data=Path("unused"), **{field: value})

@@ -100,6 +100,27 @@ def test_a_prediction_on_the_object_that_fills_the_view_is_scored_by_its_instruc
     assert (shares["on_target"], shares["on_other"], shares["on_nothing"]) == (0.5, 0.5, 0.0)
     assert shares["same_pick"] == 1.0
     assert shares["chance"] == pytest.approx(1 / 3)
+    assert shares["alone_n"] == 0 and shares["alone_on_object"] is None
+
+
+def test_a_lone_object_filling_the_view_is_found(tmp_path):
+    """Views of one listed object (a mat covering all but a corner): objectness only."""
+    root = tmp_path / "alone"
+    stems = []
+    for i in range(3):
+        labels = np.ones((SIZE, SIZE), dtype=np.uint8)
+        labels[:6, :6] = 0
+        rects = np.array([[32.0, 32.0, 0.0, 10.0, 5.0]])
+        rgb = np.full((SIZE, SIZE, 3), 128, dtype=np.uint8)
+        stems += write_scene(root, f"{i:08d}", rgb, "a mat", ["mat"], {0: ("the mat", rects)})
+        write_instance_mask(root, f"{i:08d}", labels)
+    write_split(root, "test_seen", stems)
+    cfg = GroundingConfig(data=root, models=("ggcnn",), splits=("test_seen",), threads=1)
+    (row,) = check(cfg)
+    shares = row["test_seen"]
+    assert (shares["alone_on_object"], shares["alone_n"], shares["n"]) == (1.0, 3, 0)
+    assert shares["on_target"] is None
+    assert "| ggcnn | test_seen | — |" in markdown([row], cfg.splits)
 
 
 def test_the_committed_graspmamba_follows_the_instruction_in_seen_clutter(tmp_path):
@@ -131,7 +152,9 @@ def test_a_split_without_multi_object_scenes_is_refused(tmp_path):
     for scene in range(8):
         write_instance_mask(data, f"{scene:08d}", np.zeros((SIZE, SIZE), dtype=np.uint8))
     cfg = GroundingConfig(data=data, models=("ggcnn",), splits=("test_seen",), threads=1)
-    with pytest.raises(ValueError, match="no scene naming two or more objects"):
+    with pytest.raises(
+        ValueError, match="no scene naming two or more objects and no view of a single"
+    ):
         check(cfg)
 
 

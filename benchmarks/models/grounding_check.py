@@ -13,11 +13,14 @@ image. Reported per split, as shares of the samples:
   instruction changed, the pick did not: a text-blind model scores 1 wherever it hits an
   object, a grounded one 0);
 - ``chance``: the mean of 1 / (listed objects in view), what a text-blind pick of a random
-  object would score on ``on target``.
+  object would score on ``on target``;
+- ``alone: on the object``: on the samples whose view holds one listed object (no grounding
+  needed), the share whose centre lies on it: whether the model finds the object at all.
 
 A low ``on target`` with a low ``same pick`` is a model that reads the instruction but
-cannot place it; a high ``same pick`` is one that ignores it; a high ``on nothing`` is one
-that finds no object to grasp. The dataset needs instance masks (``make_dataset`` writes them;
+cannot place it; a high ``same pick`` is one that ignores it. A high ``on nothing`` with a low
+``alone`` is one that does not find objects; with a high ``alone``, one whose map peaks beside
+the objects when it cannot place the name. The dataset needs instance masks (``make_dataset`` writes them;
 ``benchmarks.add_instance_masks`` adds them). The top-1 grasp uses the policy's best-pixel
 fallback, so every sample has a centre. Prints a Markdown table and writes ``--out`` (JSON).
 """
@@ -45,7 +48,8 @@ class GroundingConfig:
     splits: tuple[str, ...] = ("test_seen", "test_unseen")
     """Splits to check."""
     max_samples: int | None = None
-    """Check only the first N samples of each split that have a partner (None: all)."""
+    """Check only the first N samples of each split that have a partner, and the first N that
+    do not (None: all)."""
     batch_size: int = 16
     """Inference batch size."""
     threads: int = 2
@@ -104,11 +108,11 @@ def check_split(
         data, split, policy.image_size, False, policy.use_depth, masks=True
     )
     pairs = scene_partners(dataset.stems)
+    paired = {index for pair in pairs for index in pair}
+    lone = [index for index in range(len(dataset.stems)) if index not in paired]
     if cfg.max_samples is not None:
-        pairs = pairs[: cfg.max_samples]
-    if not pairs:
-        raise ValueError(f"split {split!r} of {data} has no scene naming two or more objects")
-    needed = sorted({index for pair in pairs for index in pair})
+        pairs, lone = pairs[: cfg.max_samples], lone[: cfg.max_samples]
+    needed = sorted({index for pair in pairs for index in pair} | set(lone))
     hit: dict[int, int] = {}  # sample -> the label under its top-1 centre
     in_view: dict[int, int] = {}  # sample -> listed objects in its view
     for start in tqdm(
@@ -125,6 +129,20 @@ def check_split(
             labels = item["instance_labels"].numpy()
             hit[index] = label_at(labels, best[0].x, best[0].y)
             in_view[index] = int(np.unique(labels[labels > 0]).size)
+    # Objectness without grounding: a view holding one listed object, named by its sample.
+    alone = [i for i in lone if in_view[i] == 1]
+    if not pairs and not alone:
+        raise ValueError(
+            f"split {split!r} of {data} has no scene naming two or more objects and no view of "
+            "a single listed object"
+        )
+    on_object = sum(hit[i] == parse_stem(dataset.stems[i])[1] + 1 for i in alone)
+    alone_share = {
+        "alone_on_object": on_object / len(alone) if alone else None,
+        "alone_n": len(alone),
+    }
+    if not pairs:
+        return {**dict.fromkeys(SHARES), "n": 0, **alone_share}
     counts: dict[str, float] = dict.fromkeys(SHARES, 0.0)
     for i, j in pairs:
         target = parse_stem(dataset.stems[i])[1] + 1  # labels: k + 1 is the scene's object k
@@ -134,7 +152,7 @@ def check_split(
         counts["same_pick"] += hit[i] != 0 and hit[i] == hit[j]
         counts["chance"] += 1.0 / max(in_view[i], 1)
     n = len(pairs)
-    return {**{key: value / n for key, value in counts.items()}, "n": n}
+    return {**{key: value / n for key, value in counts.items()}, "n": n, **alone_share}
 
 
 def check(cfg: GroundingConfig) -> list[dict[str, Any]]:
@@ -166,15 +184,22 @@ def check(cfg: GroundingConfig) -> list[dict[str, Any]]:
 
 def markdown(results: list[dict[str, Any]], splits: tuple[str, ...]) -> str:
     lines = [
-        "| model | split | on target | on another | on nothing | same pick | chance | n |",
-        "|---|---|---|---|---|---|---|---|",
+        "| model | split | on target | on another | on nothing | same pick | chance | n "
+        "| alone: on the object | n |",
+        "|---|---|---|---|---|---|---|---|---|---|",
     ]
     for row in results:
         for split in splits:
             s = row[split]
-            shares = " | ".join(f"{s[key]:.3f}" for key in SHARES)
-            lines.append(f"| {row['model']} | {split} | {shares} | {s['n']} |")
+            shares = " | ".join(_share(s[key]) for key in (*SHARES, "n", "alone_on_object"))
+            lines.append(f"| {row['model']} | {split} | {shares} | {s['alone_n']} |")
     return "\n".join(lines)
+
+
+def _share(value: float | int | None) -> str:
+    if value is None:
+        return "—"
+    return str(value) if isinstance(value, int) else f"{value:.3f}"
 
 
 def main() -> None:

@@ -53,7 +53,8 @@ class RunConfig:
 
     policies: Annotated[tuple[str, ...], tyro.conf.arg(aliases=("--policy",))] = ()
     """Policy specs: registered names (oracle, random, graspmamba, ...), entry-point names,
-    path/to/file.py:Class, package.module:Class or tcp://HOST:PORT (a policy server).
+    path/to/checkpoint.pt (any policies.train checkpoint or export), path/to/file.py:Class,
+    package.module:Class or tcp://HOST:PORT (a policy server).
     Empty: every registered policy that loads."""
     envs: tuple[str, ...] = DEFAULT_ENVS
     """Env ids, one table column each."""
@@ -160,7 +161,10 @@ def resolve_policies(
 
 
 def absolute_spec(spec: str) -> str:
-    """``rel/file.py:Class`` → ``/abs/rel/file.py:Class``, so workers anywhere can load it."""
+    """``rel/file.py:Class`` → ``/abs/rel/file.py:Class`` and ``rel/x.pt`` → ``/abs/rel/x.pt``,
+    so workers anywhere can load it."""
+    if spec.endswith(".pt") and "://" not in spec:
+        return str(Path(spec).resolve())
     location, sep, attr = spec.rpartition(":")
     if sep and location.endswith(".py") and "://" not in spec:
         return f"{Path(location).resolve()}:{attr}"

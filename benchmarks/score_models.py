@@ -58,7 +58,8 @@ def harmonic_mean(seen: float, unseen: float) -> float:
     return 0.0 if seen + unseen == 0 else 2.0 * seen * unseen / (seen + unseen)
 
 
-def _checkpoint(model: str) -> Path:
+def model_checkpoint(model: str) -> Path:
+    """The checkpoint file of a registered learned policy, or ``model`` itself as a path."""
     import policies
 
     if model in policies.available_policies():
@@ -158,7 +159,7 @@ def score(cfg: ScoreConfig) -> list[dict]:
     encoders: dict[tuple[str, str | None], object] = {}
     results = []
     for model in cfg.models:
-        path = _checkpoint(model)
+        path = model_checkpoint(model)
         if model in OPTIONAL_BASELINES and not path.is_file() and model not in _named(cfg):
             print(f"score_models: skipping {model}: no committed checkpoint {path}")
             continue

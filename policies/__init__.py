@@ -151,6 +151,23 @@ def load(name: str, **kwargs: Any) -> Policy:
     return _import_attr(entry.target).from_checkpoint(path, **kwargs)
 
 
+def load_checkpoint(path: str | Path, **kwargs: Any) -> Policy:
+    """A learned policy from any ``policies.train`` checkpoint or exported file (one not
+    committed under a name, e.g. ``runs/NAME/best.pt``); the class follows the model it holds
+    (LGD / LLGD sample, the others decode maps). ``kwargs`` go to ``from_checkpoint``."""
+    from policies.checkpoint_file import read_checkpoint
+
+    path = Path(path)
+    if not path.is_file():
+        raise AssetError(f"checkpoint {path.resolve()} does not exist")
+    model = read_checkpoint(path).get("model")
+    if model in ("lgd", "llgd"):
+        target = "policies.lgd_policy:LGDPolicy"
+    else:
+        target = "policies.learned_policy:LearnedGraspPolicy"
+    return _import_attr(target).from_checkpoint(path, **kwargs)
+
+
 def trained_model(name: str) -> str:
     """The ``policies.train --model`` a registered learned policy was trained as: its name
     without a training-data (``-primitives``) or architecture (``-lean``) suffix."""
@@ -173,6 +190,7 @@ __all__ = [
     "CHECKPOINT_DIR",
     "Policy",
     "available_policies",
+    "load_checkpoint",
     "checkpoint_path",
     "default_policies",
     "load",

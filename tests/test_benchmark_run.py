@@ -272,6 +272,50 @@ def test_entry_point_and_module_specs(tmp_path: Path, monkeypatch: pytest.Monkey
         load_policy("builtins:dict")
 
 
+@needs_env
+def test_a_checkpoint_file_spec_runs_as_its_registered_name(tmp_path: Path) -> None:
+    # The committed ggcnn by path (run in worker processes) and by name: the same episodes.
+    path = os.path.relpath(ROOT / "policies" / "checkpoints" / "ggcnn.pt")
+    by_path = run(
+        RunConfig(
+            policies=(path,),
+            envs=ENVS,
+            episodes=EPISODES,
+            seed=SEED,
+            out=tmp_path / "path",
+            workers=2,
+            verify=0,
+            quiet=True,
+            gallery=0,
+        )
+    )
+    by_name = run(
+        RunConfig(
+            policies=("ggcnn",),
+            envs=ENVS,
+            episodes=EPISODES,
+            seed=SEED,
+            out=tmp_path / "name",
+            workers=1,
+            verify=0,
+            quiet=True,
+            gallery=0,
+        )
+    )
+    # fmt: skip
+    from_path = _outcomes(by_path / "episodes.jsonl")
+    from_name = _outcomes(by_name / "episodes.jsonl")
+    assert [r.pop("policy") for r in from_path] == [path] * len(ENVS) * EPISODES
+    for r in from_name:
+        r.pop("policy")
+    assert from_path == from_name
+    from policies.lgd_policy import LGDPolicy
+
+    assert isinstance(load_policy(str(ROOT / "policies/checkpoints/lgd.pt")), LGDPolicy)
+    with pytest.raises(AssetError, match="no-such.pt does not exist"):
+        load_policy("runs/no-such.pt")
+
+
 def test_summary_table_shape_and_paired_test_from_records() -> None:
     from benchmarks.report import summary_markdown
 

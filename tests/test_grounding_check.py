@@ -173,3 +173,10 @@ def test_a_dataset_without_masks_names_the_backfill_command(tmp_path):
 def test_bad_settings_name_the_field(field, value):
     with pytest.raises(ValueError, match=field):
         GroundingConfig(data=Path("unused"), **{field: value})
+
+
+def test_a_generative_model_is_refused_before_any_model_runs():
+    # The data path does not exist: running ggcnn first would fail on it instead.
+    cfg = GroundingConfig(data=Path("no-such-dataset"), models=("ggcnn", "lgd"), threads=1)
+    with pytest.raises(ValueError, match="lgd: generative"):
+        check(cfg)

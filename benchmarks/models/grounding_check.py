@@ -14,8 +14,8 @@ image. Reported per split, as shares of the samples:
   object, a grounded one 0);
 - ``chance``: the mean of 1 / (listed objects in view), what a text-blind pick of a random
   object would score on ``on target``;
-- ``alone: on the object``: on the samples whose view holds one listed object (no grounding
-  needed), the share whose centre lies on it: whether the model finds the object at all.
+- ``alone: on the object``: on the samples whose scene's mask holds one listed object (no
+  grounding needed), the share whose centre lies on it: whether the model finds the object.
 
 A low ``on target`` with a low ``same pick`` is a model that reads the instruction but
 cannot place it; a high ``same pick`` is one that ignores it. A high ``on nothing`` with a low
@@ -48,8 +48,8 @@ class GroundingConfig:
     splits: tuple[str, ...] = ("test_seen", "test_unseen")
     """Splits to check."""
     max_samples: int | None = None
-    """Check only the first N samples of each split that have a partner, and the first N that
-    do not (None: all)."""
+    """Check only the first N samples of each split that have a partner, and the first N views
+    of a single object (None: all)."""
     batch_size: int = 16
     """Inference batch size."""
     threads: int = 2
@@ -92,6 +92,16 @@ def label_at(labels: Any, x: float, y: float) -> int:
     return int(labels[row, col])
 
 
+def _objects_in_mask(data: Path, scene_id: str) -> int:
+    """Listed objects in a scene's stored instance mask (before any resizing)."""
+    import numpy as np
+
+    from lgrasp_env.datasets import read_instance_mask
+
+    labels = read_instance_mask(data, scene_id)
+    return int(np.unique(labels[labels > 0]).size)
+
+
 def check_split(
     policy: Any, data: Path, split: str, cfg: GroundingConfig, label: str = ""
 ) -> dict[str, float]:
@@ -109,10 +119,20 @@ def check_split(
     )
     pairs = scene_partners(dataset.stems)
     paired = {index for pair in pairs for index in pair}
-    lone = [index for index in range(len(dataset.stems)) if index not in paired]
+    # The control: samples whose scene mask holds one listed object (no grounding needed).
+    alone = [
+        index
+        for index in range(len(dataset.stems))
+        if index not in paired and _objects_in_mask(data, parse_stem(dataset.stems[index])[0]) == 1
+    ]
     if cfg.max_samples is not None:
-        pairs, lone = pairs[: cfg.max_samples], lone[: cfg.max_samples]
-    needed = sorted({index for pair in pairs for index in pair} | set(lone))
+        pairs, alone = pairs[: cfg.max_samples], alone[: cfg.max_samples]
+    if not pairs and not alone:
+        raise ValueError(
+            f"split {split!r} of {data} has no scene naming two or more objects and no view of "
+            "a single listed object"
+        )
+    needed = sorted({index for pair in pairs for index in pair} | set(alone))
     hit: dict[int, int] = {}  # sample -> the label under its top-1 centre
     in_view: dict[int, int] = {}  # sample -> listed objects in its view
     for start in tqdm(
@@ -129,13 +149,6 @@ def check_split(
             labels = item["instance_labels"].numpy()
             hit[index] = label_at(labels, best[0].x, best[0].y)
             in_view[index] = int(np.unique(labels[labels > 0]).size)
-    # Objectness without grounding: a view holding one listed object, named by its sample.
-    alone = [i for i in lone if in_view[i] == 1]
-    if not pairs and not alone:
-        raise ValueError(
-            f"split {split!r} of {data} has no scene naming two or more objects and no view of "
-            "a single listed object"
-        )
     on_object = sum(hit[i] == parse_stem(dataset.stems[i])[1] + 1 for i in alone)
     alone_share = {
         "alone_on_object": on_object / len(alone) if alone else None,
@@ -158,19 +171,26 @@ def check_split(
 def check(cfg: GroundingConfig) -> list[dict[str, Any]]:
     import torch
 
-    from benchmarks.score_models import _checkpoint
+    from benchmarks.score_models import model_checkpoint
     from policies.checkpoint_file import read_checkpoint
     from policies.learned_policy import LearnedGraspPolicy
     from policies.text_encoders import build_text_encoder
 
+    # Every checkpoint is read before the first model runs: a wrong one fails the command at
+    # once, not after the models before it have been checked.
+    checkpoints = {model: model_checkpoint(model) for model in cfg.models}
+    headers = {model: read_checkpoint(path) for model, path in checkpoints.items()}
+    generative = [model for model, ckpt in headers.items() if ckpt["model"] in ("lgd", "llgd")]
+    if generative:
+        raise ValueError(
+            f"{', '.join(generative)}: generative (a sampled grasp, no maps); grounding_check "
+            "reads map models"
+        )
     torch.set_num_threads(cfg.threads)
     encoders: dict[tuple[str, str | None], Any] = {}
     results = []
-    for model in cfg.models:
-        path = _checkpoint(model)
-        ckpt = read_checkpoint(path)
-        if ckpt["model"] in ("lgd", "llgd"):
-            raise ValueError(f"{model!r}: a generative model; grounding_check reads map models")
+    for model, path in checkpoints.items():
+        ckpt = headers.pop(model)
         key = (ckpt["text_encoder"], ckpt.get("text_encoder_path"))
         if key not in encoders:
             encoders[key] = build_text_encoder(*key, "cpu")

@@ -2,7 +2,8 @@
 
 A spec is one of: a registered name (``oracle``, ``graspmamba``; see ``policies.load``), a
 name that an installed package registers in the entry-point group ``lgrasp_env.policies``,
-a file and class (``path/to/file.py:MyPolicy``), a module and class (``pkg.module:MyPolicy``),
+a checkpoint file (``runs/train-x/best.pt``: ``policies.load_checkpoint``), a file and class
+(``path/to/file.py:MyPolicy``), a module and class (``pkg.module:MyPolicy``),
 or the address of a policy server (``tcp://127.0.0.1:5555``, see ``policy_server``).
 The spec string itself is the policy's label in every result file.
 """
@@ -20,7 +21,7 @@ from typing import Any
 from lgrasp_env.exceptions import UnknownNameError
 
 ENTRY_POINT_GROUP = "lgrasp_env.policies"
-SPEC_FORMS = "path/to/file.py:Class, package.module:Class, tcp://HOST:PORT"
+SPEC_FORMS = "path/to/checkpoint.pt, path/to/file.py:Class, package.module:Class, tcp://HOST:PORT"
 
 
 def entry_point_names() -> tuple[str, ...]:
@@ -46,6 +47,8 @@ def load_policy(spec: str, **kwargs: Any) -> Any:
         return RemotePolicy(spec, **kwargs)
     if spec in policies.available_policies():
         return policies.load(spec, **kwargs)
+    if spec.endswith(".pt") and "://" not in spec:
+        return policies.load_checkpoint(spec, **kwargs)
     entry_points = {ep.name: ep for ep in importlib.metadata.entry_points(group=ENTRY_POINT_GROUP)}
     if spec in entry_points:
         return _instantiate(entry_points[spec].load(), spec, kwargs)

@@ -180,3 +180,16 @@ def test_a_generative_model_is_refused_before_any_model_runs():
     cfg = GroundingConfig(data=Path("no-such-dataset"), models=("ggcnn", "lgd"), threads=1)
     with pytest.raises(ValueError, match="lgd: generative"):
         check(cfg)
+
+
+def test_the_cli_reports_a_bad_dataset_in_one_line(tmp_path):
+    import subprocess
+    import sys
+
+    root = Path(__file__).resolve().parent.parent
+    missing = subprocess.run(
+        [sys.executable, "-m", "benchmarks.models.grounding_check", "--data", str(tmp_path)],
+        cwd=root, capture_output=True, text=True,
+    )  # fmt: skip
+    assert missing.returncode == 2 and "Traceback" not in missing.stderr
+    assert "add_instance_masks" in missing.stderr

@@ -110,6 +110,7 @@ def check_split(
     import torch
     from tqdm import tqdm
 
+    from lgrasp_env.cli_errors import ConfigError
     from lgrasp_env.datasets import parse_stem
     from policies.data import GraspAnythingDataset
     from policies.models.grasp_decoding import decode_output
@@ -128,7 +129,7 @@ def check_split(
     if cfg.max_samples is not None:
         pairs, alone = pairs[: cfg.max_samples], alone[: cfg.max_samples]
     if not pairs and not alone:
-        raise ValueError(
+        raise ConfigError(
             f"split {split!r} of {data} has no scene naming two or more objects and no view of "
             "a single listed object"
         )
@@ -172,6 +173,7 @@ def check(cfg: GroundingConfig) -> list[dict[str, Any]]:
     import torch
 
     from benchmarks.score_models import model_checkpoint
+    from lgrasp_env.cli_errors import ConfigError
     from policies.checkpoint_file import read_checkpoint
     from policies.learned_policy import LearnedGraspPolicy
     from policies.text_encoders import build_text_encoder
@@ -182,10 +184,11 @@ def check(cfg: GroundingConfig) -> list[dict[str, Any]]:
     headers = {model: read_checkpoint(path) for model, path in checkpoints.items()}
     generative = [model for model, ckpt in headers.items() if ckpt["model"] in ("lgd", "llgd")]
     if generative:
-        raise ValueError(
+        raise ConfigError(
             f"{', '.join(generative)}: generative (a sampled grasp, no maps); grounding_check "
             "reads map models"
         )
+    _check_data(cfg)
     torch.set_num_threads(cfg.threads)
     encoders: dict[tuple[str, str | None], Any] = {}
     results = []
@@ -200,6 +203,22 @@ def check(cfg: GroundingConfig) -> list[dict[str, Any]]:
             row[split] = check_split(policy, cfg.data, split, cfg, model)
         results.append(row)
     return results
+
+
+def _check_data(cfg: GroundingConfig) -> None:
+    """The dataset, its splits and its instance masks exist (checked before any model runs)."""
+    from lgrasp_env.cli_errors import ConfigError
+    from lgrasp_env.datasets import read_split
+    from policies.data.instance_mask_targets import check_instance_masks
+
+    if not cfg.data.is_dir():
+        raise ConfigError(f"--data {cfg.data}: no such dataset folder")
+    try:
+        check_instance_masks(cfg.data)
+        for split in cfg.splits:
+            read_split(cfg.data, split)
+    except FileNotFoundError as error:
+        raise ConfigError(str(error)) from error
 
 
 def markdown(results: list[dict[str, Any]], splits: tuple[str, ...]) -> str:
@@ -223,8 +242,11 @@ def _share(value: float | int | None) -> str:
 
 
 def main() -> None:
+    from lgrasp_env.cli_errors import exit_on_config_error
+
     cfg = tyro.cli(GroundingConfig)
-    results = check(cfg)
+    with exit_on_config_error("grounding_check"):
+        results = check(cfg)
     print(markdown(results, cfg.splits))
     if cfg.out is not None:
         cfg.out.parent.mkdir(parents=True, exist_ok=True)

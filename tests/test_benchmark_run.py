@@ -276,33 +276,14 @@ def test_entry_point_and_module_specs(tmp_path: Path, monkeypatch: pytest.Monkey
 def test_a_checkpoint_file_spec_runs_as_its_registered_name(tmp_path: Path) -> None:
     # The committed ggcnn by path (run in worker processes) and by name: the same episodes.
     path = os.path.relpath(ROOT / "policies" / "checkpoints" / "ggcnn.pt")
-    by_path = run(
-        RunConfig(
-            policies=(path,),
-            envs=ENVS,
-            episodes=EPISODES,
-            seed=SEED,
-            out=tmp_path / "path",
-            workers=2,
-            verify=0,
-            quiet=True,
-            gallery=0,
-        )
-    )
-    by_name = run(
-        RunConfig(
-            policies=("ggcnn",),
-            envs=ENVS,
-            episodes=EPISODES,
-            seed=SEED,
-            out=tmp_path / "name",
-            workers=1,
-            verify=0,
-            quiet=True,
-            gallery=0,
-        )
-    )
-    # fmt: skip
+
+    def run_as(spec: str, workers: int) -> Path:
+        config = RunConfig(policies=(spec,), envs=ENVS, episodes=EPISODES, seed=SEED,
+                           out=tmp_path / str(workers), workers=workers, verify=0, quiet=True,
+                           gallery=0)  # fmt: skip
+        return run(config)
+
+    by_path, by_name = run_as(path, workers=2), run_as("ggcnn", workers=1)
     from_path = _outcomes(by_path / "episodes.jsonl")
     from_name = _outcomes(by_name / "episodes.jsonl")
     assert [r.pop("policy") for r in from_path] == [path] * len(ENVS) * EPISODES

@@ -88,6 +88,9 @@ for _name, _description in (
     )
 
 
+VARIANT_SUFFIXES = ("primitives", "lean", "scenes")
+
+
 def _register_variant(base: str, suffix: str, note: str) -> None:
     """``BASE-SUFFIX``: another checkpoint of a registered model, for comparisons only."""
     _REGISTRY[f"{base}-{suffix}"] = PolicyEntry(
@@ -100,12 +103,16 @@ def _register_variant(base: str, suffix: str, note: str) -> None:
 
 # The same four architectures trained on the primitives dataset only (the checkpoints before
 # household training), and GraspMamba and its ablation in the lean CPU architecture (head
-# bilinear-half, fitted windows) trained on the household data with the same budget: for
-# comparisons, not in the default benchmark run.
+# bilinear-half, fitted windows) trained on the household data with the same budget, and
+# the same with the quarter head on scene batches (``--head bilinear-quarter --scene-batches``):
+# for comparisons, not in the default benchmark run.
 for _name in ("graspmamba", "graspmamba-nofusion", "grconvnet", "ggcnn"):
     _register_variant(_name, "primitives", "trained on primitives only")
 for _name in ("graspmamba", "graspmamba-nofusion"):
     _register_variant(_name, "lean", "lean architecture (2.5x faster training)")
+    _register_variant(
+        _name, "scenes", "lean with the quarter head, trained on scene batches (4.5x faster)"
+    )
 
 
 def available_policies() -> tuple[str, ...]:
@@ -170,8 +177,11 @@ def load_checkpoint(path: str | Path, **kwargs: Any) -> Policy:
 
 def trained_model(name: str) -> str:
     """The ``policies.train --model`` a registered learned policy was trained as: its name
-    without a training-data (``-primitives``) or architecture (``-lean``) suffix."""
-    return name.removesuffix("-primitives").removesuffix("-lean")
+    without a variant suffix (training data ``-primitives``, architecture ``-lean``, recipe
+    ``-scenes``)."""
+    for suffix in VARIANT_SUFFIXES:
+        name = name.removesuffix(f"-{suffix}")
+    return name
 
 
 def _entry(name: str) -> PolicyEntry:

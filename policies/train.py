@@ -58,9 +58,10 @@ class TrainConfig:
     """GraspMamba backbone config: small (CPU), T, T2 or S."""
     fusion_dim: int = 128
     """GraspMamba fused-map channels F."""
-    head: Literal["grconvnet", "bilinear", "bilinear-half"] = "grconvnet"
-    """GraspMamba output head: grconvnet (transposed convs), bilinear (half the step) or
-    bilinear-half (its convs at H/4 and H/2, no full-resolution conv)."""
+    head: Literal["grconvnet", "bilinear", "bilinear-half", "bilinear-quarter"] = "grconvnet"
+    """GraspMamba output head: grconvnet (transposed convs), bilinear (half the step),
+    bilinear-half (its convs at H/4 and H/2, no full-resolution conv) or bilinear-quarter
+    (both at H/4)."""
     fit_windows: bool = False
     """GraspMamba: shrink the backbone's windows to maps smaller than them (128² input: the
     8×8 and 4×4 maps are not padded to 14×14 and 7×7)."""
@@ -116,6 +117,10 @@ class TrainConfig:
     ``grasp_map_loss``)."""
     triplet_weight: float = 1.0
     """MaskGrasp: weight of its triplet correspondence loss (0 trains without it)."""
+    scene_batches: bool = False
+    """Keep each scene's samples together in the batch order, with one augmentation per scene
+    and epoch; GraspMamba then runs its image convolutions once per distinct view of a batch
+    (``policies.data.scene_batches``). Other models get one image per sample as usual."""
     max_batches: int | None = None
     """Cap on training batches per epoch (None: the whole split)."""
     max_val_samples: int | None = None
@@ -306,6 +311,7 @@ def evaluate(model, loader, encoder, cfg: TrainConfig, loss_kind: str) -> dict[s
     correct, seen, loss_sum = 0, 0, 0.0
     for batch in loader:
         image = batch["image"].to(cfg.device)
+        size = len(batch["instruction"])
         if getattr(model, "generative", False):
             # Sampled (LGD / LLGD): seeded by the sample's position, so every epoch and
             # every rerun scores the same draws.
@@ -314,13 +320,12 @@ def evaluate(model, loader, encoder, cfg: TrainConfig, loss_kind: str) -> dict[s
             batch_loss, decoded = generative_loss_and_grasps(
                 model, image, encoder, batch, seen, cfg.seed
             )
-            loss_sum += batch_loss * len(image)
+            loss_sum += batch_loss * size
         else:
-            maps = model(image, encoder.encode(batch["instruction"]))
+            maps = _forward(model, batch, encoder.encode(batch["instruction"]), cfg.device)
             target = {k: batch[k].to(cfg.device) for k in ("pos", "cos", "sin", "width")}
-            loss_sum += float(
-                model_loss(model, maps, {**batch, **target}, loss_kind, cfg.positive_weight)["loss"]
-            ) * len(image)  # type: ignore[arg-type]
+            losses = model_loss(model, maps, {**batch, **target}, loss_kind, cfg.positive_weight)
+            loss_sum += float(losses["loss"]) * size  # type: ignore[arg-type]
             decoded = decode_output(model, maps, 1, decode)
         for grasps, gts in zip(decoded, batch["grasps"], strict=True):
             ok = bool(grasps) and len(gts) > 0
@@ -331,6 +336,14 @@ def evaluate(model, loader, encoder, cfg: TrainConfig, loss_kind: str) -> dict[s
         "val_accuracy": correct / max(seen, 1),
         "val_samples": float(seen),
     }
+
+
+def _forward(model: Any, batch: dict[str, Any], text: Any, device: str) -> Any:
+    """The model's maps for a batch; a shared-views batch passes each sample's view."""
+    image = batch["image"].to(device)
+    if "image_index" in batch:
+        return model(image, text, image_index=batch["image_index"].to(device))
+    return model(image, text)
 
 
 def _better(metrics: dict[str, float], best: dict[str, float] | None) -> bool:
@@ -355,7 +368,12 @@ def train(cfg: TrainConfig, text_encoder: Any = None) -> dict[str, float]:
     from torch.utils.data import DataLoader, Subset
     from tqdm import tqdm
 
-    from policies.data import GraspAnythingDataset, collate_grasp_samples
+    from policies.data import (
+        GraspAnythingDataset,
+        collate_grasp_samples,
+        collate_shared_views,
+        scene_grouped_order,
+    )
     from policies.models import build_model
     from policies.models.losses import default_loss_kind, model_loss
     from policies.text_encoders import build_text_encoder
@@ -411,6 +429,7 @@ def train(cfg: TrainConfig, text_encoder: Any = None) -> dict[str, float]:
         min_zoom=cfg.min_zoom,
         decoded_cache=cfg.decoded_cache,
         masks=masks,
+        scene_augment=cfg.scene_batches,
     )
     val_set = GraspAnythingDataset(
         cfg.data,
@@ -431,12 +450,14 @@ def train(cfg: TrainConfig, text_encoder: Any = None) -> dict[str, float]:
     if cfg.max_val_samples is not None:
         val_set = Subset(val_set, range(min(cfg.max_val_samples, len(val_set))))  # type: ignore[assignment]
     precompute_text_embeddings(encoder, train_set, val_set)
+    share = cfg.scene_batches and bool(getattr(model, "shares_views", False))
+    collate = collate_shared_views if share else collate_grasp_samples
     # Loaders get their own generators: drawing from the global one would shift dropout
     # masks after a resume.
     val_loader = DataLoader(
         val_set,
         cfg.batch_size,
-        collate_fn=collate_grasp_samples,
+        collate_fn=collate,
         num_workers=cfg.num_workers,
         generator=torch.Generator().manual_seed(cfg.seed),
     )
@@ -459,12 +480,16 @@ def train(cfg: TrainConfig, text_encoder: Any = None) -> dict[str, float]:
     for epoch in range(start_epoch, min(cfg.epochs, last_epoch)):
         started = time.perf_counter()
         train_set.set_epoch(epoch)
-        order = _epoch_order(len(train_set), cfg.seed, epoch)[: batches * cfg.batch_size]
+        if cfg.scene_batches:
+            order = scene_grouped_order(train_set.stems, cfg.seed, epoch)
+        else:
+            order = _epoch_order(len(train_set), cfg.seed, epoch)
+        order = order[: batches * cfg.batch_size]
         skip = start_step if epoch == start_epoch else 0
         loader = DataLoader(
             Subset(train_set, order[skip * cfg.batch_size :]),
             cfg.batch_size,
-            collate_fn=collate_grasp_samples,
+            collate_fn=collate,
             num_workers=cfg.num_workers,
             generator=torch.Generator().manual_seed(cfg.seed + epoch),
         )
@@ -480,7 +505,7 @@ def train(cfg: TrainConfig, text_encoder: Any = None) -> dict[str, float]:
             else:
                 target = {k: batch[k].to(cfg.device) for k in ("pos", "cos", "sin", "width")}
                 with _autocast(cfg):
-                    maps = model(image, text)
+                    maps = _forward(model, batch, text, cfg.device)
                 maps = type(maps)(*(m.float() for m in maps))
                 loss = model_loss(model, maps, {**batch, **target}, loss_kind, cfg.positive_weight)
                 loss = loss["loss"]

@@ -12,11 +12,13 @@ import policies
 
 ARCHITECTURES = ("graspmamba", "graspmamba-nofusion", "grconvnet", "ggcnn")
 # The household-trained checkpoints under the architecture's name, the primitives-only ones
-# kept beside them, and GraspMamba and its ablation in the lean architecture.
+# kept beside them, and GraspMamba and its ablation in the lean architecture (and in the lean
+# one with the quarter head, trained on scene batches).
 LEARNED = (
     ARCHITECTURES
     + tuple(f"{a}-primitives" for a in ARCHITECTURES)
     + ("graspmamba-lean", "graspmamba-nofusion-lean")
+    + ("graspmamba-scenes", "graspmamba-nofusion-scenes")
 )
 
 
@@ -35,7 +37,7 @@ def test_checkpoint_loads_matches_its_card_and_acts(name, encoder):
     card = json.loads(path.with_suffix(".json").read_text())
     assert card["sha256"] == hashlib.sha256(path.read_bytes()).hexdigest()
     assert (card["policy"], card["file"]) == (name, path.name)
-    model = name.removesuffix("-primitives").removesuffix("-lean")
+    model = policies.trained_model(name)
     assert card["train_command"].startswith(f"python -m policies.train --model {model} ")
     # Every stage, oldest first; the last one is the run the weights come from.
     assert card["train_commands"][-1] == card["train_command"]
@@ -47,6 +49,10 @@ def test_checkpoint_loads_matches_its_card_and_acts(name, encoder):
     if name.endswith("-lean"):
         lean = {"head": "bilinear-half", "fit_windows": True}
         assert {k: card["train_config"][k] for k in lean} == lean
+    if name.endswith("-scenes"):
+        scenes = {"head": "bilinear-quarter", "fit_windows": True, "scene_batches": True}
+        assert {k: card["train_config"][k] for k in scenes} == scenes
+        assert all("--scene-batches" in c for c in card["train_commands"])
 
     policy = policies.load(name, text_encoder=encoder)
     assert policy.name == model

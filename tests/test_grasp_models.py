@@ -38,13 +38,16 @@ def test_output_maps_at_input_resolution(name):
     assert all(torch.isfinite(m).all() for m in maps)
 
 
-@pytest.mark.parametrize("head", ["grconvnet", "bilinear", "bilinear-half"])
+@pytest.mark.parametrize("head", ["grconvnet", "bilinear", "bilinear-half", "bilinear-quarter"])
 def test_graspmamba_other_sizes_depth_and_heads(head):
     model = build_model("graspmamba", text_dim=TEXT_DIM, in_channels=4, head=head).eval()
     with torch.no_grad():
         maps = model(torch.randn(1, 4, 320, 320), torch.randn(1, TEXT_DIM))
     assert [tuple(m.shape) for m in maps] == [(1, 1, 320, 320)] * 4
-    with pytest.raises(UnknownNameError, match="Valid choices: bilinear, bilinear-half, grconvnet"):
+    with pytest.raises(
+        UnknownNameError,
+        match="Valid choices: bilinear, bilinear-half, bilinear-quarter, grconvnet",
+    ):
         build_model("graspmamba", head="unet")
 
 
@@ -64,6 +67,16 @@ def test_half_resolution_head_has_the_bilinear_heads_parameters_and_no_full_size
     assert [tuple(m.shape) for m in maps_half] == [(2, 1, 128, 128)] * 4
     # The same weights at lower resolution give different, but related, maps.
     assert not torch.allclose(maps_half.pos, maps_full.pos, atol=1e-4)
+    quarter = build_model("graspmamba", text_dim=TEXT_DIM, fusion_dim=16, head="bilinear-quarter")
+    quarter.load_state_dict(full.state_dict())
+    quarter.eval()
+    conv_inputs.clear()
+    for module in (quarter.head.conv1[0], quarter.head.conv2[0], quarter.head.outputs):
+        module.register_forward_pre_hook(lambda _m, args: conv_inputs.append(args[0].shape[-2:]))
+    with torch.no_grad():
+        maps_quarter = quarter(image, text)
+    assert conv_inputs == [(32, 32), (32, 32), (32, 32)]
+    assert [tuple(m.shape) for m in maps_quarter] == [(2, 1, 128, 128)] * 4
 
 
 def test_fusion_modes():

@@ -14,6 +14,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import torch
+from crash_after import CrashAfter
 
 from lgrasp_env.datasets import write_scene, write_split
 from lgrasp_env.exceptions import AssetError
@@ -67,19 +68,6 @@ def _cfg(dataset: Path, out: Path, **kw) -> TrainConfig:
     return TrainConfig(data=dataset, out=out, **{**base, **kw})
 
 
-class _CrashAfter:
-    """Wraps an encoder and raises on its n-th call, to interrupt training mid-epoch."""
-
-    def __init__(self, encoder, calls: int):
-        self.inner, self.left, self.dim = encoder, calls, encoder.dim
-
-    def encode(self, texts):
-        self.left -= 1
-        if self.left == 0:
-            raise KeyboardInterrupt
-        return self.inner.encode(texts)
-
-
 def test_train_writes_checkpoints_and_resumes_exactly(dataset, encoder, tmp_path):
     straight = tmp_path / "straight"
     best = train(_cfg(dataset, straight), encoder)
@@ -94,7 +82,7 @@ def test_train_writes_checkpoints_and_resumes_exactly(dataset, encoder, tmp_path
     # encodes; crash in epoch 2's second batch.
     interrupted = tmp_path / "interrupted"
     with pytest.raises(KeyboardInterrupt):
-        train(_cfg(dataset, interrupted, save_every=1), _CrashAfter(encoder, 7))
+        train(_cfg(dataset, interrupted, save_every=1), CrashAfter(encoder, 7))
     state = torch.load(interrupted / "last.pt", weights_only=False)
     assert (state["epoch"], state["step"]) == (1, 1)
     train(_cfg(dataset, interrupted, save_every=1, resume=True), encoder)

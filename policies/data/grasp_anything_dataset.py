@@ -21,7 +21,10 @@ Coordinates are continuous pixels: pixel (r, c) covers [c, c+1) x [r, r+1), as i
 pinhole projection. Augmentation (``augment=True``) rotates by k·90° (anticlockwise in the
 image, so θ grows by k·π/2) and zooms by a centre crop of U(min_zoom, 1) of the side, both
 drawn from ``np.random.default_rng([seed, index, epoch])``; call ``set_epoch`` between epochs
-(with ``persistent_workers=False`` so DataLoader workers see it). Instructions that name an
+(with ``persistent_workers=False`` so DataLoader workers see it). ``scene_augment=True`` draws
+them per scene instead (``[seed, crc32(scene id), epoch]``), so all of a scene's samples see the
+same view in an epoch and a scene batch computes its image features once (``scene_batches``).
+Every item's ``view`` (str) names its scene and augmentation: equal views, equal images. Instructions that name an
 image direction ("on the left", "closest to the robot") are never rotated: a turned image
 would make them point at another object. Rectangles whose centre
 leaves the image are dropped, as they cannot be predicted there.
@@ -31,6 +34,7 @@ from __future__ import annotations
 
 import math
 import os
+import zlib
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
@@ -137,10 +141,12 @@ class GraspAnythingDataset(Dataset):
         decoded_cache: bool = False,
         cache_dir: str | os.PathLike[str] | None = None,
         masks: bool = False,
+        scene_augment: bool = False,
     ) -> None:
         """``decoded_cache``: read images from a ``DecodedImageCache`` (decoded once, at the
         smallest side the zoom augmentation needs) instead of decoding every JPEG per item.
-        ``masks``: add ``instance_labels`` and ``target_mask`` (augmented as the image)."""
+        ``masks``: add ``instance_labels`` and ``target_mask`` (augmented as the image).
+        ``scene_augment``: one augmentation per scene and epoch, not per sample."""
         if image_size <= 0:
             raise ValueError(f"image_size must be > 0, got {image_size}")
         if not 0.0 < min_zoom <= 1.0:
@@ -159,6 +165,7 @@ class GraspAnythingDataset(Dataset):
         self.epoch = 0
         self.cache = None
         self.masks = masks
+        self.scene_augment = scene_augment
         if masks:
             check_instance_masks(self.root)
         if decoded_cache and self.stems:
@@ -207,32 +214,15 @@ class GraspAnythingDataset(Dataset):
 
         k, zoom = 0, 1.0
         if self.augment:
-            rng = np.random.default_rng([self.seed, index, self.epoch])
+            draw = zlib.crc32(sample.scene_id.encode()) if self.scene_augment else index
+            rng = np.random.default_rng([self.seed, draw, self.epoch])
             k, zoom = int(rng.integers(0, 4)), float(rng.uniform(self.min_zoom, 1.0))
             if mentions_image_direction(sample.instruction):
                 k = 0
         crop = zoom * side
         box = ((side - crop) / 2, (side - crop) / 2, (side + crop) / 2, (side + crop) / 2)
         size = self.image_size
-
-        rgb_arr = np.rot90(rgb_source, k)
-        if rgb_arr.shape[0] == size and zoom == 1.0:
-            rgb_arr = rgb_arr.astype(np.float32)  # the cache is already at the input size
-        else:
-            rgb_arr = np.asarray(
-                Image.fromarray(np.ascontiguousarray(rgb_arr)).resize(
-                    (size, size), Image.Resampling.BILINEAR, box=box
-                ),
-                dtype=np.float32,
-            )
-        channels = [(rgb_arr / 255.0 - (rgb_arr / 255.0).mean()).transpose(2, 0, 1)]
-        if self.use_depth:
-            depth_box = box
-            if self.cache is not None:  # depth keeps the source's pixels
-                source = self.cache.geometry(sample.scene_id)[0]
-                depth_box = tuple(v * source / side for v in box)
-            channels.append(self._depth(sample.scene_id, k, depth_box, ox, oy)[None])
-        image = np.concatenate(channels, axis=0).astype(np.float32)
+        image = self._input_image(sample.scene_id, rgb_source, k, box, (ox, oy))
 
         rects = crop_resize_rectangles(rotate_rectangles_90(rects, side, k), box, size)
         inside = (
@@ -241,8 +231,9 @@ class GraspAnythingDataset(Dataset):
         rects = rects[inside]
         targets = draw_grasp_targets(rects, size)
         item: dict[str, Any] = {
-            "image": torch.from_numpy(image),
+            "image": image,
             "instruction": sample.instruction,
+            "view": f"{sample.scene_id}/{k}/{zoom!r}",
         }
         for key in TARGET_KEYS:
             item[key] = torch.from_numpy(targets[key][None].astype(np.float32))
@@ -256,6 +247,35 @@ class GraspAnythingDataset(Dataset):
             target = (labels == sample.object_index + 1).astype(np.float32)
             item["target_mask"] = torch.from_numpy(target[None])
         return item
+
+    def _input_image(
+        self,
+        scene_id: str,
+        rgb_source: np.ndarray,
+        k: int,
+        box: tuple[float, float, float, float],
+        offset: tuple[float, float],
+    ) -> torch.Tensor:
+        """The network input (C, H, W) of one view: RGB (+ depth) rotated, cropped, resized."""
+        size, side = self.image_size, float(rgb_source.shape[0])
+        rgb_arr = np.rot90(rgb_source, k)
+        if rgb_arr.shape[0] == size and box == (0.0, 0.0, side, side):
+            rgb_arr = rgb_arr.astype(np.float32)  # the cache is already at the input size
+        else:
+            rgb_arr = np.asarray(
+                Image.fromarray(np.ascontiguousarray(rgb_arr)).resize(
+                    (size, size), Image.Resampling.BILINEAR, box=box
+                ),
+                dtype=np.float32,
+            )
+        channels = [(rgb_arr / 255.0 - (rgb_arr / 255.0).mean()).transpose(2, 0, 1)]
+        if self.use_depth:
+            depth_box = box
+            if self.cache is not None:  # depth keeps the source's pixels
+                source = self.cache.geometry(scene_id)[0]
+                depth_box = tuple(v * source / side for v in box)
+            channels.append(self._depth(scene_id, k, depth_box, *offset)[None])
+        return torch.from_numpy(np.concatenate(channels, axis=0).astype(np.float32))
 
     def _depth(
         self, scene_id: str, k: int, box: tuple[float, ...], ox: float, oy: float
@@ -277,11 +297,14 @@ class GraspAnythingDataset(Dataset):
         return np.clip(depth - depth.mean(), -1.0, 1.0)
 
 
-def collate_grasp_samples(samples: Sequence[dict[str, Any]]) -> dict[str, Any]:
-    """Stack image and target maps; keep instructions, ids and (N_i, 5) grasps as lists."""
+def collate_grasp_samples(
+    samples: Sequence[dict[str, Any]], images: bool = True
+) -> dict[str, Any]:
+    """Stack image and target maps; keep instructions, ids and (N_i, 5) grasps as lists.
+    ``images=False`` leaves the images out (``collate_shared_views`` stacks them its way)."""
     if not samples:
         raise ValueError("collate_grasp_samples needs at least one sample")
-    keys = ("image", *TARGET_KEYS, *(k for k in MASK_KEYS if k in samples[0]))
+    keys = (*(("image",) if images else ()), *TARGET_KEYS, *(k for k in MASK_KEYS if k in samples[0]))
     batch: dict[str, Any] = {key: torch.stack([s[key] for s in samples]) for key in keys}
     batch["instruction"] = [s["instruction"] for s in samples]
     batch["grasps"] = [s["grasps"] for s in samples]

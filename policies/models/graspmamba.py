@@ -21,7 +21,9 @@ from policies.models.mambavision import MambaVision, backbone_config
 from policies.models.selective_scan import ScanMode
 
 FUSION_MODES = ("hierarchical", "last")
-HEAD_TYPES = ("grconvnet", "bilinear", "bilinear-half")
+HEAD_TYPES = ("grconvnet", "bilinear", "bilinear-half", "bilinear-quarter")
+# The side, as a fraction of the input's, at which each bilinear head runs its two convs.
+_HEAD_CONV_SCALES = {"bilinear": (2, 1), "bilinear-half": (4, 2), "bilinear-quarter": (4, 4)}
 
 
 @dataclass(frozen=True)
@@ -36,11 +38,13 @@ class GraspMambaConfig:
     """Channels F of every fused map."""
     fusion: Literal["hierarchical", "last"] = "hierarchical"
     """hierarchical: text at every stage; last: text at the last stage only (ablation)."""
-    head: Literal["grconvnet", "bilinear", "bilinear-half"] = "grconvnet"
+    head: Literal["grconvnet", "bilinear", "bilinear-half", "bilinear-quarter"] = "grconvnet"
     """grconvnet: transposed-conv decoder; bilinear: ToolRGS's upsample + 3x3 convs, which
     halves a CPU training step at 224 (the 9x9 transposed conv at full size dominates);
     bilinear-half: the same layers run at H/4 and H/2 and the four maps upsampled to H (no
-    full-resolution conv, the costliest part of a bilinear-head training step)."""
+    full-resolution conv, the costliest part of a bilinear-head training step);
+    bilinear-quarter: both convs and the 1x1 heads at H/4 (on scene batches the head is the
+    largest per-sample cost)."""
     dropout: float = 0.1
     """Dropout before each output head."""
     scan_mode: ScanMode = "auto"
@@ -51,7 +55,11 @@ class GraspMambaConfig:
 
 
 class StageFusion(nn.Module):
-    """Φ = Conv3×3(Concat(Conv1×1(X), Conv1×1(T_exp))), followed by BN + GELU."""
+    """Φ = Conv3×3(Concat(Conv1×1(X), Conv1×1(T_exp))), followed by BN + GELU.
+
+    ``image_index`` (B,): X holds distinct views and sample b reads view ``image_index[b]``;
+    the convolutions of X, which the text does not enter, run once per view.
+    """
 
     def __init__(self, channels: int, text_dim: int, fusion_dim: int, with_text: bool):
         super().__init__()
@@ -65,9 +73,12 @@ class StageFusion(nn.Module):
             nn.GELU(),
         )
 
-    def forward(self, x: torch.Tensor, text: torch.Tensor) -> torch.Tensor:
+    def forward(
+        self, x: torch.Tensor, text: torch.Tensor, image_index: torch.Tensor | None = None
+    ) -> torch.Tensor:
         if self.text is None:
-            return self.fuse(self.visual(x))
+            fused = self.fuse(self.visual(x))
+            return fused if image_index is None else fused[image_index]
         # The 3×3 conv is linear in its input, so it splits over the concatenated halves; the
         # text half is spatially constant and needs no H×W map (conv_of_constant_map).
         conv, fusion_dim = self.fuse[0], self.visual.out_channels
@@ -78,10 +89,12 @@ class StageFusion(nn.Module):
             # bias, constant too, goes the text's way.
             folded = torch.einsum("ofkl,fc->ockl", visual_weight, self.visual.weight[:, :, 0, 0])
             fused = F.conv2d(x, folded, padding=conv.padding)
-            bias = self.visual.bias.expand(x.shape[0], -1)
+            bias = self.visual.bias.expand(text.shape[0], -1)
             constant, text_weight = torch.cat([bias, constant], 1), conv.weight
         else:
             fused = F.conv2d(self.visual(x), visual_weight, padding=conv.padding)
+        if image_index is not None:
+            fused = fused[image_index]
         fused = fused + conv_of_constant_map(text_weight, constant, fused.shape[-2:])
         return self.fuse[2](self.fuse[1](fused))
 
@@ -142,13 +155,16 @@ class GraspHead(nn.Module):
 class BilinearGraspHead(nn.Module):
     """ToolRGS's head: bilinear x2, Conv3x3-BN-GELU, bilinear to H, Conv3x3-BN-GELU, 1x1 heads.
 
-    ``half_resolution``: Conv3x3-BN-GELU at H/4, bilinear x2, Conv3x3-BN-GELU and the 1x1
-    heads at H/2, then the four maps bilinear to H; the same parameters, ~1/4 of the FLOPs.
+    ``conv_scales`` (s1, s2): the first conv runs at H/s1, the second and the 1x1 heads at
+    H/s2, and the four maps are bilinear-resized to H. (2, 1) is ToolRGS's; (4, 2) and (4, 4)
+    have the same parameters at ~1/4 and ~1/10 of the FLOPs.
     """
 
-    def __init__(self, in_channels: int, dropout: float = 0.1, half_resolution: bool = False):
+    def __init__(
+        self, in_channels: int, dropout: float = 0.1, conv_scales: tuple[int, int] = (2, 1)
+    ):
         super().__init__()
-        self.half_resolution = half_resolution
+        self.conv_scales = conv_scales
         self.conv1 = nn.Sequential(
             nn.Conv2d(in_channels, 32, 3, padding=1, bias=False), nn.BatchNorm2d(32), nn.GELU()
         )
@@ -159,21 +175,27 @@ class BilinearGraspHead(nn.Module):
         self.outputs = nn.Conv2d(32, 4, 1)  # pos, cos, sin, width
 
     def forward(self, x: torch.Tensor, size: tuple[int, int]) -> GraspMaps:
-        half = (size[0] // 2, size[1] // 2)
-        if self.half_resolution:
-            x = self.conv2(_resize(self.conv1(x), half))
-            return GraspMaps(*_resize(self.outputs(self.dropout(x)), size).split(1, dim=1))
-        x = self.conv1(_resize(x, half))
-        x = self.conv2(_resize(x, size))
-        return GraspMaps(*self.outputs(self.dropout(x)).split(1, dim=1))
+        first, second = ((size[0] // s, size[1] // s) for s in self.conv_scales)
+        x = self.conv2(_resize_to(self.conv1(_resize_to(x, first)), second))
+        return GraspMaps(*_resize_to(self.outputs(self.dropout(x)), size).split(1, dim=1))
 
 
-def _resize(x: torch.Tensor, size: tuple[int, int]) -> torch.Tensor:
+def _resize_to(x: torch.Tensor, size: tuple[int, int]) -> torch.Tensor:
+    """Bilinear resize, or ``x`` itself when it already has that size."""
+    if tuple(x.shape[-2:]) == size:
+        return x
     return F.interpolate(x, size=size, mode="bilinear", align_corners=False)
 
 
 class GraspMamba(nn.Module):
-    """``forward(image (B, C, H, W), text (B, text_dim)) -> GraspMaps``; H, W multiples of 32."""
+    """``forward(image (B, C, H, W), text (B, text_dim)) -> GraspMaps``; H, W multiples of 32.
+
+    ``forward(image (V, C, H, W), text (B, text_dim), image_index (B,))``: sample b reads view
+    ``image_index[b]``; the backbone and the fusions' image convolutions, which do not read
+    the text, run once per view.
+    """
+
+    shares_views = True  # forward takes image_index (scene batches)
 
     def __init__(self, config: GraspMambaConfig | None = None):
         super().__init__()
@@ -203,15 +225,19 @@ class GraspMamba(nn.Module):
         if config.head == "grconvnet":
             self.head: nn.Module = GraspHead(config.fusion_dim, config.dropout)
         else:
-            half = config.head == "bilinear-half"
-            self.head = BilinearGraspHead(config.fusion_dim, config.dropout, half_resolution=half)
+            scales = _HEAD_CONV_SCALES[config.head]
+            self.head = BilinearGraspHead(config.fusion_dim, config.dropout, conv_scales=scales)
 
     def config_dict(self) -> dict:
         return asdict(self.config)
 
-    def forward(self, image: torch.Tensor, text: torch.Tensor) -> GraspMaps:
+    def forward(
+        self, image: torch.Tensor, text: torch.Tensor, image_index: torch.Tensor | None = None
+    ) -> GraspMaps:
         features = self.backbone(image)
-        phi = [fusion(x, text) for fusion, x in zip(self.fusions, features, strict=True)]
+        phi = [
+            fusion(x, text, image_index) for fusion, x in zip(self.fusions, features, strict=True)
+        ]
         fused = phi[-1]
         for level in range(len(phi) - 2, -1, -1):
             up = self.top_down[level](fused)

@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import torch
-from crash_after import CrashAfter
+from resume_check import crash_then_resume
 
 from lgrasp_env.datasets import parse_stem, write_scene, write_split
 from policies.data import (
@@ -142,14 +142,10 @@ def test_training_on_scene_batches_resumes_exactly(dataset, tmp_path):
     assert best["val_samples"] == 4.0
     # One encode embeds every instruction, then epoch 1 takes 4 train + 1 val encodes;
     # crash in epoch 2's second batch.
-    interrupted = tmp_path / "interrupted"
-    with pytest.raises(KeyboardInterrupt):
-        train(_cfg(dataset, interrupted, save_every=1), CrashAfter(encoder, 8))
-    state = torch.load(interrupted / "last.pt", weights_only=False)
-    assert (state["epoch"], state["step"]) == (1, 1)
-    train(_cfg(dataset, interrupted, save_every=1, resume=True), encoder)
+    b = crash_then_resume(
+        lambda out, **kw: _cfg(dataset, out, **kw), tmp_path / "interrupted", encoder, 8
+    )
     a = torch.load(straight / "last.pt", weights_only=False)
-    b = torch.load(interrupted / "last.pt", weights_only=False)
     assert a["train_config"]["scene_batches"] is True
     for key, value in a["state_dict"].items():
         torch.testing.assert_close(b["state_dict"][key], value, msg=key)

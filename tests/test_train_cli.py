@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import torch
-from crash_after import CrashAfter
+from resume_check import crash_then_resume
 
 from lgrasp_env.datasets import write_scene, write_split
 from lgrasp_env.exceptions import AssetError
@@ -80,15 +80,10 @@ def test_train_writes_checkpoints_and_resumes_exactly(dataset, encoder, tmp_path
 
     # One encode embeds every instruction up front, then epoch 1 takes 3 train + 1 val
     # encodes; crash in epoch 2's second batch.
-    interrupted = tmp_path / "interrupted"
-    with pytest.raises(KeyboardInterrupt):
-        train(_cfg(dataset, interrupted, save_every=1), CrashAfter(encoder, 7))
-    state = torch.load(interrupted / "last.pt", weights_only=False)
-    assert (state["epoch"], state["step"]) == (1, 1)
-    train(_cfg(dataset, interrupted, save_every=1, resume=True), encoder)
-
+    b = crash_then_resume(
+        lambda out, **kw: _cfg(dataset, out, **kw), tmp_path / "interrupted", encoder, 7
+    )
     a = torch.load(straight / "last.pt", weights_only=False)
-    b = torch.load(interrupted / "last.pt", weights_only=False)
     assert (a["epoch"], b["epoch"]) == (2, 2)
     for key, value in a["state_dict"].items():
         torch.testing.assert_close(b["state_dict"][key], value, msg=key)

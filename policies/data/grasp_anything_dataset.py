@@ -24,9 +24,9 @@ drawn from ``np.random.default_rng([seed, index, epoch])``; call ``set_epoch`` b
 (with ``persistent_workers=False`` so DataLoader workers see it). ``scene_augment=True`` draws
 them per scene instead (``[seed, crc32(scene id), epoch]``), so all of a scene's samples see the
 same view in an epoch and a scene batch computes its image features once (``scene_batches``).
-Every item's ``view`` (str) names its scene and augmentation: equal views, equal images. Instructions that name an
-image direction ("on the left", "closest to the robot") are never rotated: a turned image
-would make them point at another object. Rectangles whose centre
+Every item's ``view`` (str) names its scene and augmentation: equal views, equal images.
+Instructions that name an image direction ("on the left", "closest to the robot") are never
+rotated: a turned image would make them point at another object. Rectangles whose centre
 leaves the image are dropped, as they cannot be predicted there.
 """
 

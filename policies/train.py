@@ -121,6 +121,10 @@ class TrainConfig:
     """Keep each scene's samples together in the batch order, with one augmentation per scene
     and epoch; GraspMamba then runs its image convolutions once per distinct view of a batch
     (``policies.data.scene_batches``). Other models get one image per sample as usual."""
+    resample_instructions: float = 0.0
+    """Probability that a training sample's instruction is drawn anew each epoch from every
+    expression naming its target alone in the scene (category and colour words as often as
+    names; ``policies.data.instruction_resampling``). 0 keeps the stored instructions."""
     max_batches: int | None = None
     """Cap on training batches per epoch (None: the whole split)."""
     max_val_samples: int | None = None
@@ -430,6 +434,7 @@ def train(cfg: TrainConfig, text_encoder: Any = None) -> dict[str, float]:
         decoded_cache=cfg.decoded_cache,
         masks=masks,
         scene_augment=cfg.scene_batches,
+        resample_instructions=cfg.resample_instructions,
     )
     val_set = GraspAnythingDataset(
         cfg.data,
@@ -558,7 +563,8 @@ def precompute_text_embeddings(encoder: Any, *datasets: Any, chunk: int = 256) -
         indices = dataset.indices if isinstance(dataset, Subset) else range(len(dataset))
         base = dataset.dataset if isinstance(dataset, Subset) else dataset
         for index in indices:
-            texts[base.instruction(int(index))] = None
+            for text in base.instruction_texts(int(index)):
+                texts[text] = None
     unique = list(texts)
     for start in range(0, len(unique), chunk):
         encoder.encode(unique[start : start + chunk])

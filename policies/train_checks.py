@@ -46,6 +46,10 @@ def check_train_config(cfg: Any) -> None:
     require(cfg.threads >= 1, "--threads", f"must be >= 1 (got {cfg.threads})")
     triplet_weight = getattr(cfg, "triplet_weight", 0.0)
     require(triplet_weight >= 0, "--triplet-weight", f"must be >= 0 (got {triplet_weight})")
+    resample = getattr(cfg, "resample_instructions", 0.0)
+    require(
+        0.0 <= resample <= 1.0, "--resample-instructions", f"must be in [0, 1] (got {resample})"
+    )
     require(cfg.num_workers >= 0, "--num-workers", f"must be >= 0 (got {cfg.num_workers})")
     require(
         0.0 < cfg.holdout_fraction < 1.0,

@@ -14,6 +14,7 @@ from benchmarks.models.grounding_check import (
     check,
     label_at,
     markdown,
+    markdown_by_expression,
     scene_partners,
 )
 from lgrasp_env.datasets import write_instance_mask, write_scene, write_split
@@ -76,6 +77,10 @@ def test_shares_partition_the_samples_and_chance_counts_the_objects_in_view(tmp_
     assert shares["chance"] == pytest.approx(0.5)  # two listed objects in every view
     table = markdown([row], cfg.splits)
     assert "| ggcnn | test_seen |" in table and "| 8 |" in table
+    # No manifest, so no scene reads back into its objects: one "unknown" kind holds them all.
+    assert shares["by_expression"] == {"unknown": {"on_target": shares["on_target"], "n": 8}}
+    kinds = markdown_by_expression([row], cfg.splits)
+    assert kinds.splitlines()[-1].startswith("| ggcnn | test_seen | — | — | — | — | — | ")
 
 
 def test_a_prediction_on_the_object_that_fills_the_view_is_scored_by_its_instruction(tmp_path):
@@ -143,6 +148,12 @@ def test_the_committed_graspmamba_follows_the_instruction_in_seen_clutter(tmp_pa
     assert shares["n"] >= 20
     assert shares["on_target"] > shares["chance"] + 0.2
     assert shares["same_pick"] <= 0.25
+    # Every instruction is read back as one of the env's expressions of its target.
+    kinds = shares["by_expression"]
+    assert "unknown" not in kinds and "name" in kinds
+    assert sum(k["n"] for k in kinds.values()) == shares["n"]
+    hits = sum(k["on_target"] * k["n"] for k in kinds.values())
+    assert hits / shares["n"] == pytest.approx(shares["on_target"])
 
 
 def test_a_split_without_multi_object_scenes_is_refused(tmp_path):

@@ -15,7 +15,11 @@ image. Reported per split, as shares of the samples:
 - ``chance``: the mean of 1 / (listed objects in view), what a text-blind pick of a random
   object would score on ``on target``;
 - ``alone: on the object``: on the samples whose scene's mask holds one listed object (no
-  grounding needed), the share whose centre lies on it: whether the model finds the object.
+  grounding needed), the share whose centre lies on it: whether the model finds the object;
+- ``by expression``: ``on target`` apart by what the instruction names the object by (its
+  name or a synonym, its category, a colour with the category or the name, a relation;
+  ``policies.data.instruction_resampling``): a category word or a colour also describes an
+  object never trained on, a name does not.
 
 A low ``on target`` with a low ``same pick`` is a model that reads the instruction but
 cannot place it; a high ``same pick`` is one that ignores it. A high ``on nothing`` with a low
@@ -113,6 +117,7 @@ def check_split(
     from lgrasp_env.cli_errors import ConfigError
     from lgrasp_env.datasets import parse_stem
     from policies.data import GraspAnythingDataset
+    from policies.data.instruction_resampling import InstructionResampler
     from policies.models.grasp_decoding import decode_output
 
     dataset = GraspAnythingDataset(
@@ -158,15 +163,24 @@ def check_split(
     if not pairs:
         return {**dict.fromkeys(SHARES), "n": 0, **alone_share}
     counts: dict[str, float] = dict.fromkeys(SHARES, 0.0)
+    kinds = InstructionResampler(data, 0.0)
+    by_kind: dict[str, list[int]] = defaultdict(list)
     for i, j in pairs:
         target = parse_stem(dataset.stems[i])[1] + 1  # labels: k + 1 is the scene's object k
         counts["on_target"] += hit[i] == target
+        kind = kinds.kind(dataset.stems[i], dataset.instruction(i))
+        by_kind[kind].append(int(hit[i] == target))
         counts["on_other"] += hit[i] not in (0, target)
         counts["on_nothing"] += hit[i] == 0
         counts["same_pick"] += hit[i] != 0 and hit[i] == hit[j]
         counts["chance"] += 1.0 / max(in_view[i], 1)
     n = len(pairs)
-    return {**{key: value / n for key, value in counts.items()}, "n": n, **alone_share}
+    by_expression = {
+        kind: {"on_target": sum(hits) / len(hits), "n": len(hits)}
+        for kind, hits in sorted(by_kind.items())
+    }
+    shares = {key: value / n for key, value in counts.items()}
+    return {**shares, "n": n, **alone_share, "by_expression": by_expression}
 
 
 def check(cfg: GroundingConfig) -> list[dict[str, Any]]:
@@ -235,6 +249,23 @@ def markdown(results: list[dict[str, Any]], splits: tuple[str, ...]) -> str:
     return "\n".join(lines)
 
 
+def markdown_by_expression(results: list[dict[str, Any]], splits: tuple[str, ...]) -> str:
+    """``on target`` by what the instruction names the object by (share and n per kind)."""
+    from policies.data.instruction_resampling import EXPRESSION_KINDS
+
+    header = " | ".join(EXPRESSION_KINDS)
+    lines = [f"| model | split | {header} |", "|---|---|" + "---|" * len(EXPRESSION_KINDS)]
+    for row in results:
+        for split in splits:
+            kinds = row[split].get("by_expression") or {}
+            cells = [
+                f"{_share(kinds[k]['on_target'])} ({kinds[k]['n']})" if k in kinds else "—"
+                for k in EXPRESSION_KINDS
+            ]
+            lines.append(f"| {row['model']} | {split} | {' | '.join(cells)} |")
+    return "\n".join(lines)
+
+
 def _share(value: float | int | None) -> str:
     if value is None:
         return "—"
@@ -248,6 +279,8 @@ def main() -> None:
     with exit_on_config_error("grounding_check"):
         results = check(cfg)
     print(markdown(results, cfg.splits))
+    print("\nOn target by what the instruction names the object by (n):\n")
+    print(markdown_by_expression(results, cfg.splits))
     if cfg.out is not None:
         cfg.out.parent.mkdir(parents=True, exist_ok=True)
         cfg.out.write_text(json.dumps(results, indent=2))

@@ -142,11 +142,14 @@ class GraspAnythingDataset(Dataset):
         cache_dir: str | os.PathLike[str] | None = None,
         masks: bool = False,
         scene_augment: bool = False,
+        resample_instructions: float = 0.0,
     ) -> None:
         """``decoded_cache``: read images from a ``DecodedImageCache`` (decoded once, at the
         smallest side the zoom augmentation needs) instead of decoding every JPEG per item.
         ``masks``: add ``instance_labels`` and ``target_mask`` (augmented as the image).
-        ``scene_augment``: one augmentation per scene and epoch, not per sample."""
+        ``scene_augment``: one augmentation per scene and epoch, not per sample.
+        ``resample_instructions``: the probability that an item's instruction is drawn anew
+        each epoch (``InstructionResampler``; 0 keeps the stored ones)."""
         if image_size <= 0:
             raise ValueError(f"image_size must be > 0, got {image_size}")
         if not 0.0 < min_zoom <= 1.0:
@@ -166,6 +169,11 @@ class GraspAnythingDataset(Dataset):
         self.cache = None
         self.masks = masks
         self.scene_augment = scene_augment
+        self.resampler = None
+        if resample_instructions > 0:
+            from policies.data.instruction_resampling import InstructionResampler
+
+            self.resampler = InstructionResampler(self.root, resample_instructions)
         if masks:
             check_instance_masks(self.root)
         if decoded_cache and self.stems:
@@ -187,6 +195,13 @@ class GraspAnythingDataset(Dataset):
             with open(path, "rb") as f:
                 return str(pickle.load(f))
         return read_sample(self.root, stem).instruction
+
+    def instruction_texts(self, index: int) -> list[str]:
+        """Every instruction item ``index`` can carry: the stored one, then any redrawn ones."""
+        stored = self.instruction(index)
+        if self.resampler is None:
+            return [stored]
+        return [stored, *self.resampler.all_instructions(self.stems[index])]
 
     def set_epoch(self, epoch: int) -> None:
         """Draw fresh augmentations: the per-sample generator is seeded by (seed, index, epoch)."""
@@ -212,12 +227,16 @@ class GraspAnythingDataset(Dataset):
             rects[:, 1] -= oy
         side = float(rgb_source.shape[0])
 
+        instruction = sample.instruction
+        if self.resampler is not None:
+            rng = np.random.default_rng([self.seed, index, self.epoch, 1])
+            instruction = self.resampler.instruction(stem, instruction, rng)
         k, zoom = 0, 1.0
         if self.augment:
             draw = zlib.crc32(sample.scene_id.encode()) if self.scene_augment else index
             rng = np.random.default_rng([self.seed, draw, self.epoch])
             k, zoom = int(rng.integers(0, 4)), float(rng.uniform(self.min_zoom, 1.0))
-            if mentions_image_direction(sample.instruction):
+            if mentions_image_direction(instruction):
                 k = 0
         crop = zoom * side
         box = ((side - crop) / 2, (side - crop) / 2, (side + crop) / 2, (side + crop) / 2)
@@ -232,7 +251,7 @@ class GraspAnythingDataset(Dataset):
         targets = draw_grasp_targets(rects, size)
         item: dict[str, Any] = {
             "image": image,
-            "instruction": sample.instruction,
+            "instruction": instruction,
             "view": f"{sample.scene_id}/{k}/{zoom!r}",
         }
         for key in TARGET_KEYS:

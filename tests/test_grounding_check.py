@@ -3,11 +3,11 @@ own instruction and with another object's, on real scenes with instance masks.""
 
 from __future__ import annotations
 
-import warnings
 from pathlib import Path
 
 import numpy as np
 import pytest
+from scanned_clutter import make_scanned_clutter
 
 from benchmarks.models.grounding_check import (
     GroundingConfig,
@@ -132,17 +132,7 @@ def test_the_committed_graspmamba_follows_the_instruction_in_seen_clutter(tmp_pa
     """Real scenes (make_dataset, scanned seen objects, cluttered): the committed GraspMamba
     lands on the named object well above chance, and another object's instruction in the same
     image mostly picks another object."""
-    from benchmarks.make_dataset import MakeDatasetArgs, make_dataset
-
-    data = tmp_path / "clutter"
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")  # --size 224: not the reference loader's 416
-        make_dataset(
-            MakeDatasetArgs(
-                out=data, samples=24, size=224, object_set="scanned", layout="packed",
-                single_fraction=0.0, test_seen_fraction=1.0, test_unseen_fraction=0.0, seed=3,
-            )
-        )  # fmt: skip
+    data = make_scanned_clutter(tmp_path / "clutter", 24, 224, seed=3)
     cfg = GroundingConfig(data=data, models=("graspmamba",), splits=("test_seen",), threads=1)
     shares = check(cfg)[0]["test_seen"]
     assert shares["n"] >= 20

@@ -3,11 +3,11 @@ on real scenes, determinism per (seed, item, epoch), and the cases that keep the
 
 from __future__ import annotations
 
-import warnings
 from pathlib import Path
 
 import numpy as np
 import pytest
+from scanned_clutter import make_scanned_clutter
 
 from lgrasp_env.datasets import append_manifest, read_manifest, read_sample, write_scene
 from lgrasp_env.language.instruction_templates import TEMPLATES
@@ -120,18 +120,7 @@ def test_a_bad_probability_names_its_range(toy_data, probability):
 @pytest.fixture(scope="module")
 def clutter(tmp_path_factory) -> Path:
     """Real cluttered scenes of scanned objects, made by make_dataset."""
-    from benchmarks.make_dataset import MakeDatasetArgs, make_dataset
-
-    data = tmp_path_factory.mktemp("clutter")
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")  # --size 96: not the reference loader's 416
-        make_dataset(
-            MakeDatasetArgs(
-                out=data, samples=30, size=96, object_set="scanned", layout="packed",
-                single_fraction=0.0, test_seen_fraction=1.0, test_unseen_fraction=0.0, seed=5,
-            )
-        )  # fmt: skip
-    return data
+    return make_scanned_clutter(tmp_path_factory.mktemp("clutter"), 30, 96, seed=5)
 
 
 def test_on_real_scenes_the_envs_own_instruction_is_one_of_the_options(clutter):

@@ -38,6 +38,11 @@ def test_a_lower_capacity_set_by_the_user_is_kept(cache_capacity):
 
 def test_the_cap_holds_most_of_a_thousand_object_pool(cache_capacity):
     pool = load_object_set("procedural", pool_size=1000)
+    # Built (or read back) before measuring: a first build also compiles the grasp-validation
+    # scenes, whose assets would count here on a machine with an empty asset cache.
+    assert pool.materialize is not None
+    for obj in pool.objects[:25]:
+        pool.materialize(obj)
     builder = SceneBuilder(ArenaConfig(), pool.objects, pool.materialize, True)
     mujoco.mj_setCacheCapacity(cache_capacity, 2**32)  # nothing refused while measuring
     mujoco.mj_clearCache(cache_capacity)

@@ -111,6 +111,25 @@ def test_kinds_of_expression(toy_data):
         assert 0.18 < drawn.count(kind) / 800 < 0.32, kind
 
 
+def test_a_set_this_install_does_not_register_keeps_the_stored_instructions(toy_data):
+    resampler = InstructionResampler(toy_data, 1.0)  # the manifest names set "toy"
+    assert resampler.options("s0_1") == ()
+    assert resampler.instruction("s0_1", "stored", np.random.default_rng(0)) == "stored"
+    assert resampler.kind("s0_1", "pick up the ketchup") == "unknown"
+
+
+def test_the_train_cli_refuses_a_probability_outside_0_1(toy_data, tmp_path):
+    from lgrasp_env.cli_errors import ConfigError
+    from lgrasp_env.datasets import write_split
+    from policies.train import TrainConfig
+    from policies.train_checks import check_train_config
+
+    write_split(toy_data, "train", ["s0_0", "s0_1", "s1_0"])
+    cfg = TrainConfig(data=toy_data, out=tmp_path / "run", resample_instructions=1.5)
+    with pytest.raises(ConfigError, match=r"--resample-instructions.*\[0, 1\].*1\.5"):
+        check_train_config(cfg)
+
+
 @pytest.mark.parametrize("probability", [-0.1, 1.5])
 def test_a_bad_probability_names_its_range(toy_data, probability):
     with pytest.raises(ValueError, match=r"probability must be in \[0, 1\]"):

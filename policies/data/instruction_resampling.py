@@ -24,6 +24,7 @@ import numpy as np
 
 from lgrasp_env.datasets import parse_stem, read_manifest, read_scene_description
 from lgrasp_env.language.instruction_templates import TEMPLATES, make_instruction
+from lgrasp_env.exceptions import UnknownNameError
 from lgrasp_env.language.referring_expression import (
     ReferringExpression,
     SceneObjectInfo,
@@ -70,7 +71,7 @@ def parse_scene_text(text: str, names: Sequence[str]) -> list[str] | None:
 @cache
 def object_set_words(object_set: str) -> dict[str, ObjectWords]:
     """Primary name -> (names, category, colours) for every object of a registered set."""
-    from lgrasp_env.objects.object_set import load_object_set
+    from lgrasp_env.objects.object_set import load_object_set  # heavy: only when a set is read
 
     return {
         o.name: (tuple(o.names), o.category, tuple(o.colors))
@@ -93,7 +94,8 @@ class InstructionResampler:
         if not 0.0 <= probability <= 1.0:
             raise ValueError(f"probability must be in [0, 1], got {probability}")
         self.root, self.probability, self.words = Path(root), float(probability), words
-        self.scene_sets = {r["id"]: r["object_set"] for r in read_manifest(self.root)}
+        # A manifest from before sets were recorded has none: its samples keep their text.
+        self.scene_sets = {r["id"]: r.get("object_set") for r in read_manifest(self.root)}
         self._options: dict[str, tuple[ReferringExpression, ...]] = {}
         self._categories: dict[str, str] = {}  # stem -> its target's category, once read
 
@@ -108,7 +110,10 @@ class InstructionResampler:
         object_set = self.scene_sets.get(scene_id)
         if object_set is None:
             return ()
-        words = self.words(object_set)
+        try:
+            words = self.words(object_set)
+        except UnknownNameError:  # a set this install does not register: keep the stored text
+            return ()
         text, described = read_scene_description(self.root, scene_id)
         listed = parse_scene_text(text, sorted(words, key=len, reverse=True))
         if listed is None or index >= len(described) or listed.count(described[index]) != 1:

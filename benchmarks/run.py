@@ -87,8 +87,8 @@ class RunConfig:
     match their records (evidence of no dependence on episode history; 0: skip)."""
     gallery: int = 1
     """Episodes per (policy, outcome) that OUT/report.html shows, re-simulated after the run
-    with a video each under OUT/report_media/ (about 13 s per video on 2 cores; videos already
-    there are reused)."""
+    with a video each under OUT/report_media/ (about 13 s per video on 2 cores, shared among
+    --workers local processes; videos already there are reused)."""
     no_gallery: bool = False
     """Write report.html without the episode gallery (no re-simulation)."""
     quiet: bool = False
@@ -327,6 +327,7 @@ def execute(plan: RunPlan) -> Path:
     summary = write_run_report(
         out, records, labels, list(config.envs), title, notes, config.reference,
         plan.privileged, 0 if config.no_gallery else config.gallery, config.quiet,
+        run_plan.cpu_workers(config.workers, len(tasks)),  # the gallery's local processes
     )  # fmt: skip
     videos: list[Path] = []
     if config.videos > 0:

@@ -117,6 +117,31 @@ def test_report_cli_rebuilds_the_same_summary_and_reuses_videos(report_run: Path
     ]
 
 
+def test_gallery_in_two_processes_matches_the_serial_one(report_run: Path) -> None:
+    """The run's gallery was rendered serially; rebuilt in 2 processes, with one video to
+    re-simulate, the page and that video come out byte for byte the same."""
+    page = (report_run / "report.html").read_bytes()
+    videos = sorted((report_run / "report_media").glob("*.mp4"))
+    assert videos
+    first = videos[0].read_bytes()
+    videos[0].unlink()
+    (report_run / "report.html").unlink()
+    result = subprocess.run(
+        [sys.executable, "-m", "benchmarks.report", str(report_run), "--quiet", "--workers", "2"],
+        cwd=ROOT, env=_env(), capture_output=True, text=True,
+    )  # fmt: skip
+    assert result.returncode == 0, result.stderr[-2000:]
+    assert videos[0].read_bytes() == first
+    assert (report_run / "report.html").read_bytes() == page
+
+    bad = subprocess.run(
+        [sys.executable, "-m", "benchmarks.report", str(report_run), "--workers", "-1"],
+        cwd=ROOT, env=_env(), capture_output=True, text=True,
+    )  # fmt: skip
+    assert bad.returncode == 2
+    assert "--workers must be >= 0, 0 = one per CPU core (got -1)" in bad.stderr
+
+
 def _markdown_tables(text: str) -> list[tuple[str, list[list[str]]]]:
     """Each ``## title`` with its table rows (header first), markup removed."""
     tables: list[tuple[str, list[list[str]]]] = []

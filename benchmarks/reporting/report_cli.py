@@ -31,6 +31,8 @@ class ReportConfig:
     """Episodes per (policy, outcome) shown in report.html, re-simulated (0: none)."""
     no_gallery: bool = False
     """No episode gallery."""
+    workers: int = 0
+    """Processes that re-simulate the gallery's episodes (0: one per CPU core)."""
     quiet: bool = False
     """No progress bar."""
 
@@ -40,6 +42,7 @@ def rebuild_report(config: ReportConfig) -> str:
     from benchmarks.reporting.run_report import run_notes, run_title, write_run_report
     from benchmarks.run import RunConfig, make_tasks
     from benchmarks.running.results_store import ResultsStore, record_key
+    from benchmarks.running.run_plan import cpu_workers
 
     header_path, episodes = config.out / "run.json", config.out / "episodes.jsonl"
     for path in (header_path, episodes):
@@ -47,6 +50,8 @@ def rebuild_report(config: ReportConfig) -> str:
             raise ConfigError(f"OUT {config.out}: no {path.name} (is it a benchmarks.run folder?)")
     if config.gallery < 0:
         raise ConfigError(f"--gallery must be >= 0, 0 = no gallery (got {config.gallery})")
+    if config.workers < 0:
+        raise ConfigError(f"--workers must be >= 0, 0 = one per CPU core (got {config.workers})")
     header = json.loads(header_path.read_text())
     fields = {f.name for f in dataclasses.fields(RunConfig)}
     # Fields a newer or older runner did not write keep their defaults.
@@ -64,6 +69,7 @@ def rebuild_report(config: ReportConfig) -> str:
             config.out, records, labels, list(run_config.envs), title, run_notes(header),
             run_config.reference, header.get("privileged_policies", ()),
             0 if config.no_gallery else config.gallery, config.quiet,
+            cpu_workers(config.workers, len(records)),
         )  # fmt: skip
 
 

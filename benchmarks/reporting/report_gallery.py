@@ -6,7 +6,8 @@ the observation with the predicted rectangle and the instruction becomes a JPEG 
 the page, the executed motion an H.264 mp4 under ``OUT/report_media/`` (observation beside the
 480×480 third-person view, caption burned in). A video already there is reused, so rebuilding
 a report costs only the resets. Cost: one ``rgb_array_list`` replay per video (about 13 s on
-2 CPU cores), at most ``per_outcome`` × outcomes × policies videos.
+2 CPU cores), at most ``per_outcome`` × outcomes × policies videos, shared among the
+run's workers (spawned processes, each keeping its envs across the videos it renders).
 """
 
 from __future__ import annotations
@@ -14,6 +15,7 @@ from __future__ import annotations
 import base64
 import importlib.util
 import io
+import os
 import sys
 from collections import Counter
 from collections.abc import Sequence
@@ -116,49 +118,116 @@ def render_gallery(
     policies: Sequence[str],
     envs: Sequence[str],
     quiet: bool = False,
+    workers: int = 1,
 ) -> list[GalleryItem]:
-    """Re-simulate the chosen episodes; videos go to ``out/report_media/``."""
+    """Re-simulate the chosen episodes; videos go to ``out/report_media/``. ``workers`` > 1
+    replays them in that many spawned processes: each episode is a pure function of its
+    record, so the items (and their order) are the same as with one."""
+    if workers < 1:
+        raise ValueError(f"workers must be >= 1, got {workers}")
     chosen = select_gallery(records, per_outcome, policies, envs)
     if not chosen:
         return []
-    import numpy as np
     from tqdm import tqdm
+
+    media = out / MEDIA_DIR
+    media.mkdir(parents=True, exist_ok=True)
+    can_write_mp4 = any(importlib.util.find_spec(m) for m in ("imageio_ffmpeg", "moviepy"))
+    bar = tqdm(total=len(chosen), desc="gallery", unit="episode", disable=quiet, file=sys.stderr)
+    try:
+        if workers == 1 or len(chosen) == 1:
+            return _render_serially(chosen, media, can_write_mp4, bar)
+        return _render_in_processes(chosen, media, can_write_mp4, bar, workers)
+    finally:
+        bar.close()
+
+
+def _render_serially(chosen, media: Path, can_write_mp4: bool, bar) -> list[GalleryItem]:
+    envs_made: dict[tuple[str, str, str], Any] = {}
+    items = []
+    try:
+        for record in chosen:
+            items.append(gallery_item(envs_made, record, media, can_write_mp4))
+            bar.update()
+    finally:
+        _close(envs_made)
+    return items
+
+
+def _render_in_processes(
+    chosen, media: Path, can_write_mp4: bool, bar, workers: int
+) -> list[GalleryItem]:
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor, as_completed
+
+    items: list[GalleryItem | None] = [None] * len(chosen)
+    context = multiprocessing.get_context("spawn")  # no inherited MuJoCo/EGL state
+    with ProcessPoolExecutor(min(workers, len(chosen)), context, _init_worker) as pool:
+        futures = {
+            pool.submit(_item_in_worker, record, media, can_write_mp4): i
+            for i, record in enumerate(chosen)
+        }
+        for future in as_completed(futures):
+            items[futures[future]] = future.result()
+            bar.update()
+    return [item for item in items if item is not None]
+
+
+def gallery_item(
+    envs_made: dict[tuple[str, str, str], Any],
+    record: dict[str, Any],
+    media: Path,
+    can_write_mp4: bool,
+) -> GalleryItem:
+    """One record's snapshot and video (replayed unless its mp4 is already in ``media``)."""
+    import numpy as np
 
     import lgrasp_env  # noqa: F401  (registers the env ids)
     from benchmarks.reporting.episode_snapshot import annotate, env_for_record
     from benchmarks.reporting.episode_video import replay_frames, write_mp4
 
-    media = out / MEDIA_DIR
-    media.mkdir(parents=True, exist_ok=True)
-    can_write_mp4 = any(importlib.util.find_spec(m) for m in ("imageio_ffmpeg", "moviepy"))
-    envs_made: dict[tuple[str, str, str], Any] = {}
-    items = []
-    try:
-        for record in tqdm(chosen, desc="gallery", unit="episode", disable=quiet, file=sys.stderr):
-            env = env_for_record(envs_made, record, "rgb_array_list")
-            obs, _ = env.reset(seed=int(record["seed"]))
-            snapshot = _jpeg(annotate(np.asarray(obs["rgb"]), record))
-            video, note = None, ""
-            path = media / _video_name(record)
-            if outcome_of(record) in NO_VIDEO or record.get("action") is None:
-                note = "nothing moved: no video"
-            elif path.exists() and path.stat().st_size > 0:
-                video = f"{MEDIA_DIR}/{path.name}"
-            elif not can_write_mp4:
-                note = "no video: pip install 'lgrasp-env[video]' to write mp4"
-            else:
-                frames, info = replay_frames(env, record)
-                note = _replay_mismatch(record, info)
-                partial = path.with_suffix(".partial.mp4")  # never reuse a torn file
-                write_mp4(partial, frames)
-                partial.replace(path)
-                video = f"{MEDIA_DIR}/{path.name}"
-            items.append(
-                GalleryItem(record["policy"], record["env_id"], int(record["seed"]),
-                            outcome_of(record), str(record.get("instruction", "")), snapshot,
-                            video, note)
-            )  # fmt: skip
-    finally:
-        for made in envs_made.values():
-            made.close()
-    return items
+    env = env_for_record(envs_made, record, "rgb_array_list")
+    obs, _ = env.reset(seed=int(record["seed"]))
+    snapshot = _jpeg(annotate(np.asarray(obs["rgb"]), record))
+    video, note = None, ""
+    path = media / _video_name(record)
+    if outcome_of(record) in NO_VIDEO or record.get("action") is None:
+        note = "nothing moved: no video"
+    elif path.exists() and path.stat().st_size > 0:
+        video = f"{MEDIA_DIR}/{path.name}"
+    elif not can_write_mp4:
+        note = "no video: pip install 'lgrasp-env[video]' to write mp4"
+    else:
+        frames, info = replay_frames(env, record)
+        note = _replay_mismatch(record, info)
+        partial = path.with_suffix(".partial.mp4")  # never reuse a torn file
+        write_mp4(partial, frames)
+        partial.replace(path)
+        video = f"{MEDIA_DIR}/{path.name}"
+    return GalleryItem(record["policy"], record["env_id"], int(record["seed"]),
+                       outcome_of(record), str(record.get("instruction", "")), snapshot,
+                       video, note)  # fmt: skip
+
+
+def _close(envs_made: dict[tuple[str, str, str], Any]) -> None:
+    for made in envs_made.values():
+        made.close()
+    envs_made.clear()
+
+
+_WORKER_ENVS: dict[tuple[str, str, str], Any] = {}  # a gallery worker's envs, kept across items
+
+
+def _init_worker() -> None:
+    from multiprocessing.util import Finalize
+
+    from benchmarks.running.supervised_runner import limit_threads
+
+    limit_threads()
+    os.environ.setdefault("MUJOCO_GL", "egl")
+    # Pool workers leave through os._exit, past atexit: close the renderers before that.
+    Finalize(None, _close, (_WORKER_ENVS,), exitpriority=10)
+
+
+def _item_in_worker(record: dict[str, Any], media: Path, can_write_mp4: bool) -> GalleryItem:
+    return gallery_item(_WORKER_ENVS, record, media, can_write_mp4)

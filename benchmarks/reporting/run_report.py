@@ -55,9 +55,11 @@ def write_run_report(
     privileged: Sequence[str] = (),
     gallery: int = 1,
     quiet: bool = False,
+    workers: int = 1,
 ) -> str:
     """Write the report files into ``out``; returns the summary.md text. ``gallery``: episodes
-    per (policy, outcome) to re-simulate for report.html (0: no gallery)."""
+    per (policy, outcome) to re-simulate for report.html (0: no gallery), in ``workers``
+    processes."""
     from benchmarks.report import plot_success, summary_markdown, summary_sections, write_csv
     from benchmarks.reporting.breakdown_tables import write_breakdown_csv
     from benchmarks.reporting.html_report import write_html_report
@@ -68,7 +70,9 @@ def write_run_report(
     write_csv(out / "episodes.csv", records)
     write_breakdown_csv(out / "breakdowns.csv", records, policies, envs)
     plot_success(out / "success.png", records, policies, envs, title)
-    items = render_gallery(out, records, gallery, policies, envs, quiet) if gallery > 0 else []
+    items = (
+        render_gallery(out, records, gallery, policies, envs, quiet, workers) if gallery > 0 else []
+    )
     sections = summary_sections(records, policies, envs, reference, privileged)
     write_html_report(out / REPORT_FILE, title, notes, sections, out / "success.png", items)
     if not quiet:

@@ -112,6 +112,23 @@ def test_two_processes_give_the_same_files(reference, tmp_path) -> None:
     assert _snapshot(tmp_path) == _snapshot(reference)
 
 
+def test_the_main_process_loads_the_object_sets_before_the_workers(tmp_path) -> None:
+    """A pool's workers find every set of the mixture already loaded (and so built and cached)
+    here; one inline renderer loads them itself, when its first scene needs them."""
+    from benchmarks.data.scene_workers import SceneExecutor
+    from lgrasp_env.datasets.object_mixture import training_object_set
+
+    training_object_set.cache_clear()
+    inline = SceneExecutor(_args(tmp_path, object_set="scanned+primitives"))
+    inline.drain()
+    assert training_object_set.cache_info().currsize == 0
+    pool = SceneExecutor(_args(tmp_path, object_set="scanned+primitives", workers=2))
+    try:
+        assert training_object_set.cache_info().currsize == 2
+    finally:
+        pool.drain()
+
+
 def test_stop_and_resume_gives_the_same_files(reference, tmp_path) -> None:
     first = make_dataset(_args(tmp_path, max_scenes=2))
     assert first["scenes"] == 2

@@ -170,6 +170,18 @@ def _render_in_worker(task: SceneTask) -> dict[str, Any]:
     return _RENDERER.render(task)
 
 
+def prebuild_object_sets(args: MakeDatasetArgs) -> None:
+    """Load every object set of the dataset here, before the workers start. A set that builds
+    its objects on first load (``scanned``: about 8 min on 2 cores from an empty cache) then
+    builds them once, in parallel, and every worker reads them from the cache; otherwise each
+    worker would build them all itself, at the same time."""
+    from lgrasp_env.datasets.object_mixture import training_object_set
+
+    mixture = args.mixture()
+    for name in dict.fromkeys([*(name for name, _ in mixture.components), mixture.test_set]):
+        training_object_set(name)
+
+
 class SceneExecutor:
     """Submit tasks, take back finished records in any order; ``drain`` discards the rest."""
 
@@ -178,7 +190,10 @@ class SceneExecutor:
         self.backend = args.backend if args.workers > 1 or args.backend == "ray" else "inline"
         if self.backend == "inline":
             self.renderer = SceneRenderer(args)
-        elif self.backend == "process":
+            return
+        if args.ray_address is None:  # the workers share this machine's asset cache
+            prebuild_object_sets(args)
+        if self.backend == "process":
             import multiprocessing
             from concurrent.futures import ProcessPoolExecutor
 

@@ -133,9 +133,11 @@ def render_gallery(
     media = out / MEDIA_DIR
     media.mkdir(parents=True, exist_ok=True)
     can_write_mp4 = any(importlib.util.find_spec(m) for m in ("imageio_ffmpeg", "moviepy"))
+    # A Ray run's --workers may count a cluster's cores: the replays use this machine's.
+    workers = min(workers, len(chosen), os.cpu_count() or 1)
     bar = tqdm(total=len(chosen), desc="gallery", unit="episode", disable=quiet, file=sys.stderr)
     try:
-        if workers == 1 or len(chosen) == 1:
+        if workers == 1:
             return _render_serially(chosen, media, can_write_mp4, bar)
         return _render_in_processes(chosen, media, can_write_mp4, bar, workers)
     finally:
@@ -162,7 +164,7 @@ def _render_in_processes(
 
     items: list[GalleryItem | None] = [None] * len(chosen)
     context = multiprocessing.get_context("spawn")  # no inherited MuJoCo/EGL state
-    with ProcessPoolExecutor(min(workers, len(chosen)), context, _init_worker) as pool:
+    with ProcessPoolExecutor(workers, context, _init_worker) as pool:
         futures = {
             pool.submit(_item_in_worker, record, media, can_write_mp4): i
             for i, record in enumerate(chosen)

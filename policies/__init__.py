@@ -88,7 +88,7 @@ for _name, _description in (
     )
 
 
-VARIANT_SUFFIXES = ("primitives", "lean", "scenes")
+VARIANT_SUFFIXES = ("primitives", "lean", "scenes", "depth")
 
 
 def _register_variant(base: str, suffix: str, note: str) -> None:
@@ -104,7 +104,8 @@ def _register_variant(base: str, suffix: str, note: str) -> None:
 # The same four architectures trained on the primitives dataset only (the checkpoints before
 # household training), and GraspMamba and its ablation in the lean CPU architecture (head
 # bilinear-half, fitted windows) trained on the household data with the same budget, and
-# the same with the quarter head on scene batches (``--head bilinear-quarter --scene-batches``):
+# the same with the quarter head on scene batches (``--head bilinear-quarter --scene-batches``),
+# and that recipe with depth as a fourth input channel (``--use-depth``):
 # for comparisons, not in the default benchmark run.
 for _name in ("graspmamba", "graspmamba-nofusion", "grconvnet", "ggcnn"):
     _register_variant(_name, "primitives", "trained on primitives only")
@@ -113,6 +114,7 @@ for _name in ("graspmamba", "graspmamba-nofusion"):
     _register_variant(
         _name, "scenes", "lean with the quarter head, trained on scene batches (4.5x faster)"
     )
+    _register_variant(_name, "depth", "the -scenes recipe with depth as a fourth input channel")
 
 
 def available_policies() -> tuple[str, ...]:
@@ -178,7 +180,7 @@ def load_checkpoint(path: str | Path, **kwargs: Any) -> Policy:
 def trained_model(name: str) -> str:
     """The ``policies.train --model`` a registered learned policy was trained as: its name
     without a variant suffix (training data ``-primitives``, architecture ``-lean``, recipe
-    ``-scenes``)."""
+    ``-scenes``, inputs ``-depth``)."""
     for suffix in VARIANT_SUFFIXES:
         name = name.removesuffix(f"-{suffix}")
     return name

@@ -13,12 +13,13 @@ import policies
 ARCHITECTURES = ("graspmamba", "graspmamba-nofusion", "grconvnet", "ggcnn")
 # The household-trained checkpoints under the architecture's name, the primitives-only ones
 # kept beside them, and GraspMamba and its ablation in the lean architecture (and in the lean
-# one with the quarter head, trained on scene batches).
+# one with the quarter head, trained on scene batches, with and without depth).
 LEARNED = (
     ARCHITECTURES
     + tuple(f"{a}-primitives" for a in ARCHITECTURES)
     + ("graspmamba-lean", "graspmamba-nofusion-lean")
     + ("graspmamba-scenes", "graspmamba-nofusion-scenes")
+    + ("graspmamba-depth", "graspmamba-nofusion-depth")
 )
 
 
@@ -53,6 +54,10 @@ def test_checkpoint_loads_matches_its_card_and_acts(name, encoder):
         scenes = {"head": "bilinear-quarter", "fit_windows": True, "scene_batches": True}
         assert {k: card["train_config"][k] for k in scenes} == scenes
         assert all("--scene-batches" in c for c in card["train_commands"])
+    if name.endswith("-depth"):
+        depth = {"head": "bilinear-quarter", "scene_batches": True, "use_depth": True}
+        assert {k: card["train_config"][k] for k in depth} == depth
+        assert all("--use-depth" in c for c in card["train_commands"])
 
     policy = policies.load(name, text_encoder=encoder)
     assert policy.name == model

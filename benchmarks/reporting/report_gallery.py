@@ -144,7 +144,9 @@ def render_gallery(
         bar.close()
 
 
-def _render_serially(chosen, media: Path, can_write_mp4: bool, bar) -> list[GalleryItem]:
+def _render_serially(
+    chosen: Sequence[dict[str, Any]], media: Path, can_write_mp4: bool, bar: Any
+) -> list[GalleryItem]:
     envs_made: dict[tuple[str, str, str], Any] = {}
     items = []
     try:
@@ -157,7 +159,7 @@ def _render_serially(chosen, media: Path, can_write_mp4: bool, bar) -> list[Gall
 
 
 def _render_in_processes(
-    chosen, media: Path, can_write_mp4: bool, bar, workers: int
+    chosen: Sequence[dict[str, Any]], media: Path, can_write_mp4: bool, bar: Any, workers: int
 ) -> list[GalleryItem]:
     import multiprocessing
     from concurrent.futures import ProcessPoolExecutor, as_completed

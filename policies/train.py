@@ -119,7 +119,8 @@ class TrainConfig:
     """MaskGrasp: weight of its triplet correspondence loss (0 trains without it)."""
     scene_batches: bool = False
     """Keep each scene's samples together in the batch order, with one augmentation per scene
-    and epoch; GraspMamba then runs its image convolutions once per distinct view of a batch
+    and epoch; models that share views (GraspMamba, GR-ConvNet, GG-CNN) then run their image
+    convolutions before the text once per distinct view of a batch
     (``policies.data.scene_batches``). Other models get one image per sample as usual."""
     resample_instructions: float = 0.0
     """Probability that a training sample's instruction is drawn anew each epoch from every

@@ -107,12 +107,21 @@ def test_collate_shared_views_indexes_each_distinct_view_once(dataset):
     assert shared["instruction"] == plain["instruction"]
 
 
-@pytest.mark.parametrize("model_name", ["graspmamba", "graspmamba-nofusion"])
-def test_graspmamba_on_shared_views_gives_the_same_maps_and_gradients(model_name):
+_SHARED_VIEW_MODELS = {
+    "graspmamba": {"fusion_dim": 32, "head": "bilinear-half"},
+    "graspmamba-nofusion": {"fusion_dim": 32, "head": "bilinear-half"},
+    "grconvnet": {"channel_size": 8, "image_size": SIZE},
+    "ggcnn": {"image_size": SIZE},
+}
+
+
+@pytest.mark.parametrize("model_name", sorted(_SHARED_VIEW_MODELS))
+def test_models_on_shared_views_give_the_same_maps_and_gradients(model_name):
     from policies.models import build_model
 
     torch.manual_seed(0)
-    model = build_model(model_name, in_channels=3, text_dim=16, fusion_dim=32, head="bilinear-half")
+    model = build_model(model_name, in_channels=3, text_dim=16, **_SHARED_VIEW_MODELS[model_name])
+    assert model.shares_views
     model.eval()  # BatchNorm on running statistics: batch composition must not matter
     views, text = torch.rand(3, 3, SIZE, SIZE), torch.randn(5, 16)
     index = torch.tensor([2, 0, 0, 1, 2])
@@ -162,5 +171,6 @@ def test_training_speed_scene_row_runs_fewer_images_than_samples(dataset):
     assert rows[0]["images_per_batch"] == 4
     assert 1 <= float(rows[1]["images_per_batch"]) < 4
     assert rows[2]["images_per_batch"] == rows[1]["images_per_batch"]
-    with pytest.raises(ValueError, match="only graspmamba models share views"):
-        main(dataclasses.replace(cfg, model="ggcnn", rows=("cache+scenes",)))
+    baseline = main(dataclasses.replace(cfg, model="ggcnn", rows=("cache", "cache+scenes")))
+    assert baseline[0]["images_per_batch"] == 4
+    assert baseline[1]["images_per_batch"] == rows[1]["images_per_batch"]

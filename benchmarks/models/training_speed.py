@@ -18,8 +18,9 @@ time went (preparing batches, text embeddings, network step). Rows:
   checkpoints are trained with those flags (``cache+fast+bf16`` adds autocast);
 - ``cache+scenes`` / ``cache+fast+scenes``: the committed / lean network on scene batches
   (``policies.train --scene-batches``): a scene's samples in a row, one augmentation per scene,
-  and the image convolutions (backbone, the fusions' image side) run once per distinct view of
-  a batch. The gain grows with the samples a scene has (the household data: 3.3);
+  and the image convolutions (GraspMamba's backbone and fusions' image side, the baselines'
+  encoders up to the text bottleneck) run once per distinct view of a batch. The gain grows
+  with the samples a scene has (the household data: 3.3);
 - ``cache+quarter`` / ``cache+quarter+scenes``: the lean network with the head's convs at H/4
   (``--head bilinear-quarter``), without / on scene batches.
 """
@@ -102,8 +103,6 @@ def time_row(cfg: TrainingSpeedConfig, row: str) -> dict[str, float | str]:
         raise ValueError(f"row must be one of {', '.join(ROWS)}, got {row!r}")
     bf16, fast, scenes = row.endswith("+bf16"), "+fast" in row, row.endswith("+scenes")
     quarter = "+quarter" in row
-    if scenes and not cfg.model.startswith("graspmamba"):
-        raise ValueError(f"row +scenes: only graspmamba models share views, not {cfg.model!r}")
     torch.set_num_threads(cfg.threads)
     torch.manual_seed(0)
     cached = row != "jpeg"

@@ -36,7 +36,13 @@ def bottleneck_rows(image_size: int) -> int:
 
 
 class GGCNNText(nn.Module):
-    """``forward(image (B, C, H, W), text (B, text_dim)) -> GraspMaps`` at (H, W)."""
+    """``forward(image (B, C, H, W), text (B, text_dim)) -> GraspMaps`` at (H, W).
+
+    ``forward(image (V, C, H, W), text (B, text_dim), image_index (B,))``: sample b reads view
+    ``image_index[b]``; the three encoder convs run once per view.
+    """
+
+    shares_views = True  # forward takes image_index (scene batches)
 
     def __init__(self, config: GGCNNConfig | None = None):
         super().__init__()
@@ -69,10 +75,14 @@ class GGCNNText(nn.Module):
     def config_dict(self) -> dict:
         return asdict(self.config)
 
-    def forward(self, image: torch.Tensor, text: torch.Tensor) -> GraspMaps:
+    def forward(
+        self, image: torch.Tensor, text: torch.Tensor, image_index: torch.Tensor | None = None
+    ) -> GraspMaps:
         x = F.relu(self.conv1(image))
         x = F.relu(self.conv2(x))
         x = F.relu(self.conv3(x))
+        if image_index is not None:
+            x = x[image_index]
         e = self.y_flatten(text)
         if e.shape[1] != x.shape[2]:
             e = F.interpolate(e[:, None], size=x.shape[2], mode="linear", align_corners=False)[:, 0]

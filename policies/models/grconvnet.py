@@ -48,7 +48,13 @@ class ResidualBlock(nn.Module):
 
 
 class GRConvNetText(nn.Module):
-    """``forward(image (B, C, H, W), text (B, text_dim)) -> GraspMaps`` at (H, W)."""
+    """``forward(image (B, C, H, W), text (B, text_dim)) -> GraspMaps`` at (H, W).
+
+    ``forward(image (V, C, H, W), text (B, text_dim), image_index (B,))``: sample b reads view
+    ``image_index[b]``; the encoder up to the text bottleneck runs once per view.
+    """
+
+    shares_views = True  # forward takes image_index (scene batches)
 
     def __init__(self, config: GRConvNetConfig | None = None):
         super().__init__()
@@ -89,11 +95,15 @@ class GRConvNetText(nn.Module):
     def config_dict(self) -> dict:
         return asdict(self.config)
 
-    def forward(self, image: torch.Tensor, text: torch.Tensor) -> GraspMaps:
+    def forward(
+        self, image: torch.Tensor, text: torch.Tensor, image_index: torch.Tensor | None = None
+    ) -> GraspMaps:
         x = F.relu(self.bn1(self.conv1(image)))
         x = F.relu(self.bn2(self.conv2(x)))
         x = F.relu(self.bn3(self.conv3(x)))
         x = self.res5(self.res4(self.res3(self.res2(self.res1(x)))))
+        if image_index is not None:
+            x = x[image_index]
         e = self.y_flatten(text)  # (B, rows)
         if e.shape[1] != x.shape[2]:  # evaluated at another resolution than trained
             e = F.interpolate(e[:, None], size=x.shape[2], mode="linear", align_corners=False)[:, 0]

@@ -88,7 +88,8 @@ for _name, _description in (
     )
 
 
-VARIANT_SUFFIXES = ("primitives", "lean", "scenes", "depth")
+# "depth-long" before "depth" so that trained_model removes it whole.
+VARIANT_SUFFIXES = ("primitives", "lean", "scenes", "depth-long", "depth")
 
 
 def _register_variant(base: str, suffix: str, note: str) -> None:
@@ -105,8 +106,9 @@ def _register_variant(base: str, suffix: str, note: str) -> None:
 # household training), and GraspMamba and its ablation in the lean CPU architecture (head
 # bilinear-half, fitted windows) trained on the household data with the same budget, and
 # the same with the quarter head on scene batches (``--head bilinear-quarter --scene-batches``),
-# and that recipe with depth as a fourth input channel (``--use-depth``):
-# for comparisons, not in the default benchmark run.
+# and that recipe with depth as a fourth input channel (``--use-depth``), and the depth recipe
+# with twice the second stage's batches (``--epochs 4``): for comparisons, not in the default
+# benchmark run.
 for _name in ("graspmamba", "graspmamba-nofusion", "grconvnet", "ggcnn"):
     _register_variant(_name, "primitives", "trained on primitives only")
 for _name in ("graspmamba", "graspmamba-nofusion"):
@@ -115,6 +117,7 @@ for _name in ("graspmamba", "graspmamba-nofusion"):
         _name, "scenes", "lean with the quarter head, trained on scene batches (4.5x faster)"
     )
     _register_variant(_name, "depth", "the -scenes recipe with depth as a fourth input channel")
+    _register_variant(_name, "depth-long", "the -depth recipe with twice the second stage")
 
 
 def available_policies() -> tuple[str, ...]:
@@ -180,7 +183,7 @@ def load_checkpoint(path: str | Path, **kwargs: Any) -> Policy:
 def trained_model(name: str) -> str:
     """The ``policies.train --model`` a registered learned policy was trained as: its name
     without a variant suffix (training data ``-primitives``, architecture ``-lean``, recipe
-    ``-scenes``, inputs ``-depth``)."""
+    ``-scenes``, inputs ``-depth``, schedule ``-depth-long``)."""
     for suffix in VARIANT_SUFFIXES:
         name = name.removesuffix(f"-{suffix}")
     return name

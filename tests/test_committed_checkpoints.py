@@ -13,13 +13,15 @@ import policies
 ARCHITECTURES = ("graspmamba", "graspmamba-nofusion", "grconvnet", "ggcnn")
 # The household-trained checkpoints under the architecture's name, the primitives-only ones
 # kept beside them, and GraspMamba and its ablation in the lean architecture (and in the lean
-# one with the quarter head, trained on scene batches, with and without depth).
+# one with the quarter head, trained on scene batches, with and without depth, and with depth
+# on a second stage twice as long).
 LEARNED = (
     ARCHITECTURES
     + tuple(f"{a}-primitives" for a in ARCHITECTURES)
     + ("graspmamba-lean", "graspmamba-nofusion-lean")
     + ("graspmamba-scenes", "graspmamba-nofusion-scenes")
     + ("graspmamba-depth", "graspmamba-nofusion-depth")
+    + ("graspmamba-depth-long", "graspmamba-nofusion-depth-long")
 )
 
 
@@ -54,10 +56,12 @@ def test_checkpoint_loads_matches_its_card_and_acts(name, encoder):
         scenes = {"head": "bilinear-quarter", "fit_windows": True, "scene_batches": True}
         assert {k: card["train_config"][k] for k in scenes} == scenes
         assert all("--scene-batches" in c for c in card["train_commands"])
-    if name.endswith("-depth"):
+    if name.endswith(("-depth", "-depth-long")):
         depth = {"head": "bilinear-quarter", "scene_batches": True, "use_depth": True}
         assert {k: card["train_config"][k] for k in depth} == depth
         assert all("--use-depth" in c for c in card["train_commands"])
+    if name.endswith("-depth-long"):
+        assert card["train_config"]["epochs"] == 4 and card["train_config"]["max_batches"] == 2200
 
     policy = policies.load(name, text_encoder=encoder)
     assert policy.name == model

@@ -1,5 +1,6 @@
-"""Scene batches: a scene's samples together, one view per scene and epoch, GraspMamba's
-image encoder run once per view with the same maps and gradients, exact resume."""
+"""Scene batches: a scene's samples together, one view per scene and epoch, the image encoders
+of GraspMamba, GR-ConvNet and GG-CNN run once per view with the same maps and gradients, exact
+resume."""
 
 from __future__ import annotations
 
@@ -174,3 +175,19 @@ def test_training_speed_scene_row_runs_fewer_images_than_samples(dataset):
     baseline = main(dataclasses.replace(cfg, model="ggcnn", rows=("cache", "cache+scenes")))
     assert baseline[0]["images_per_batch"] == 4
     assert baseline[1]["images_per_batch"] == rows[1]["images_per_batch"]
+
+
+def test_ggcnn_trains_to_the_same_weights_on_shared_views(dataset, tmp_path, monkeypatch):
+    # GG-CNN has no BatchNorm, so running its encoder once per view must not change training:
+    # the same scene-batch order and augmentation, with and without shared views.
+    from policies.models.ggcnn import GGCNNText
+
+    encoder = build_text_encoder("minilm")
+    shared = tmp_path / "shared"
+    train(_cfg(dataset, shared, model="ggcnn", epochs=1), encoder)
+    monkeypatch.setattr(GGCNNText, "shares_views", False)
+    expanded = tmp_path / "expanded"
+    train(_cfg(dataset, expanded, model="ggcnn", epochs=1), encoder)
+    a, b = (torch.load(p / "last.pt", weights_only=False)["state_dict"] for p in (shared, expanded))
+    for key, value in a.items():
+        torch.testing.assert_close(b[key], value, rtol=1e-4, atol=1e-6, msg=key)

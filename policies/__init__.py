@@ -118,6 +118,10 @@ for _name in ("graspmamba", "graspmamba-nofusion"):
     )
     _register_variant(_name, "depth", "the -scenes recipe with depth as a fourth input channel")
     _register_variant(_name, "depth-long", "the -depth recipe with twice the second stage")
+# GG-CNN on the same inputs, data order and budget as NAME-depth-long (its own architecture).
+_register_variant(
+    "ggcnn", "depth-long", "depth, scene batches and the -depth-long budget (100,056 samples)"
+)
 
 
 def available_policies() -> tuple[str, ...]:

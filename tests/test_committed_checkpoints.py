@@ -14,14 +14,14 @@ ARCHITECTURES = ("graspmamba", "graspmamba-nofusion", "grconvnet", "ggcnn")
 # The household-trained checkpoints under the architecture's name, the primitives-only ones
 # kept beside them, and GraspMamba and its ablation in the lean architecture (and in the lean
 # one with the quarter head, trained on scene batches, with and without depth, and with depth
-# on a second stage twice as long).
+# on a second stage twice as long, as GG-CNN too).
 LEARNED = (
     ARCHITECTURES
     + tuple(f"{a}-primitives" for a in ARCHITECTURES)
     + ("graspmamba-lean", "graspmamba-nofusion-lean")
     + ("graspmamba-scenes", "graspmamba-nofusion-scenes")
     + ("graspmamba-depth", "graspmamba-nofusion-depth")
-    + ("graspmamba-depth-long", "graspmamba-nofusion-depth-long")
+    + ("graspmamba-depth-long", "graspmamba-nofusion-depth-long", "ggcnn-depth-long")
 )
 
 
@@ -57,7 +57,9 @@ def test_checkpoint_loads_matches_its_card_and_acts(name, encoder):
         assert {k: card["train_config"][k] for k in scenes} == scenes
         assert all("--scene-batches" in c for c in card["train_commands"])
     if name.endswith(("-depth", "-depth-long")):
-        depth = {"head": "bilinear-quarter", "scene_batches": True, "use_depth": True}
+        depth = {"scene_batches": True, "use_depth": True}
+        if model.startswith("graspmamba"):
+            depth["head"] = "bilinear-quarter"
         assert {k: card["train_config"][k] for k in depth} == depth
         assert all("--use-depth" in c for c in card["train_commands"])
     if name.endswith("-depth-long"):

@@ -64,11 +64,19 @@ class AssetCache:
         object_id: str,
         key: str,
         build: Callable[[Path], tuple[ObjectModel, dict[str, Any]]],
+        replace: bool = False,
     ) -> tuple[ObjectModel, dict[str, Any]]:
-        """Run ``build(tmp_dir)`` and move its output into place atomically."""
+        """Run ``build(tmp_dir)`` and move its output into place atomically.
+
+        An entry that another process finished meanwhile is kept, and this build discarded:
+        that process, or a third, may be reading its files (two benchmark workers building
+        the same procedural object on a fresh cache). ``replace`` (a forced rebuild) swaps
+        the old entry out instead."""
         self.root.mkdir(parents=True, exist_ok=True)
         self.remove_orphans()
         tmp = Path(tempfile.mkdtemp(prefix=f".tmp-{os.getpid()}-{object_id}-", dir=self.root))
+        # Named like a temporary folder, so remove_orphans deletes it if this process dies.
+        old = tmp.with_name(f"{tmp.name}-replaced")
         try:
             model, stats = build(tmp)
             record = {"model": model_to_dict(model, tmp), "stats": stats}
@@ -76,16 +84,17 @@ class AssetCache:
             # mkdtemp makes the folder 0700; a finished entry is readable like any file.
             os.chmod(tmp, 0o755)
             final = self.entry(object_id, key)
-            if final.exists():  # a forced rebuild replaces the old entry
-                shutil.rmtree(final)
+            if replace and final.exists():
+                os.replace(final, old)
             try:
                 os.replace(tmp, final)
-            except OSError:  # another process finished the same entry first
+            except OSError:  # another process finished the same entry first: keep theirs
                 if not (final / MODEL_FILE).is_file():
                     raise
         finally:
-            if tmp.exists():
-                shutil.rmtree(tmp, ignore_errors=True)
+            for leftover in (tmp, old):
+                if leftover.exists():
+                    shutil.rmtree(leftover, ignore_errors=True)
         loaded = self.load(object_id, key)
         assert loaded is not None
         return loaded

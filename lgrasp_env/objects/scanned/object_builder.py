@@ -108,7 +108,9 @@ def build_object(
         hit = cache.load(folder.name, key)
         if hit is not None:
             return hit[0], _report(folder.name, hit[1], cached=True)
-    model, stats = cache.store(folder.name, key, lambda tmp: _build_into(folder, config, tmp))
+    model, stats = cache.store(
+        folder.name, key, lambda tmp: _build_into(folder, config, tmp), replace=rebuild
+    )
     return model, _report(folder.name, stats, cached=False)
 
 

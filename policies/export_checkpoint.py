@@ -41,6 +41,16 @@ class ExportConfig:
     half: bool = True
     """Store floating-point weights as float16: half the file, and ``load_state_dict`` casts
     them back to the model's float32 (the scores are measured on the exported file)."""
+    regeneration_of: str | None = None
+    """sha256 of the dataset this run's data regenerates (its documented command run again on
+    another machine, where a few scenes can differ): recorded as ``data.regeneration_of``."""
+    data_note: str = ""
+    """Why the data hash differs from the original, recorded as ``data.note``."""
+
+
+def _check_sha256(field: str, value: str) -> None:
+    if len(value) != 64 or any(c not in "0123456789abcdef" for c in value):
+        raise ValueError(f"{field} must be a sha256: 64 lowercase hex digits, got {value!r}")
 
 
 def dataset_fingerprint(root: Path) -> dict[str, str]:
@@ -86,6 +96,8 @@ def export(cfg: ExportConfig) -> Path:
     if cfg.name not in policies.available_policies() or policies.checkpoint_path(cfg.name) is None:
         learned = [n for n in policies.available_policies() if policies.checkpoint_path(n)]
         raise ValueError(f"unknown learned policy {cfg.name!r}; valid: {', '.join(learned)}")
+    if cfg.regeneration_of is not None:
+        _check_sha256("--regeneration-of", cfg.regeneration_of)
     source = cfg.run / "best.pt"
     if not source.is_file():
         raise AssetError(f"no best.pt in {cfg.run}: train first (python -m policies.train)")
@@ -119,7 +131,7 @@ def export(cfg: ExportConfig) -> Path:
                 train_command(c) for c in [*ckpt.get("init_chain", []), ckpt["train_config"]]
             ],
             "train_config": ckpt["train_config"],
-            "data": dataset_fingerprint(Path(ckpt["train_config"]["data"])),
+            "data": _data_record(cfg, Path(ckpt["train_config"]["data"])),
             "epoch": ckpt["epoch"],
             "validation": ckpt["metrics"],
             "parameters": sum(
@@ -143,6 +155,15 @@ def export(cfg: ExportConfig) -> Path:
     tmp.replace(target)
     card_tmp.replace(out_dir / f"{cfg.name}.json")
     return target
+
+
+def _data_record(cfg: ExportConfig, root: Path) -> dict[str, str]:
+    record = dataset_fingerprint(root)
+    if cfg.regeneration_of is not None:
+        record["regeneration_of"] = cfg.regeneration_of
+    if cfg.data_note:
+        record["note"] = cfg.data_note
+    return record
 
 
 def main() -> None:

@@ -275,13 +275,18 @@ def test_export_card_and_scores_describe_the_trained_model(dataset, encoder, tmp
         export(cfg)  # a hand-made layout is not a generated dataset: no fingerprint
     (dataset / "manifest.jsonl").write_text('{"id": "0"}\n')
     (dataset / "dataset_config.json").write_text("{}\n")
+    original = "ab" * 32
     try:
-        target = export(cfg)
+        with pytest.raises(ValueError, match="--regeneration-of must be a sha256"):
+            export(dataclasses.replace(cfg, regeneration_of="4bce075b"))
+        assert not list((tmp_path / "ckpts").glob("*"))  # refused before anything is written
+        target = export(dataclasses.replace(cfg, regeneration_of=original, data_note="why"))
     finally:
         (dataset / "manifest.jsonl").unlink()
         (dataset / "dataset_config.json").unlink()
     card = json.loads(target.with_suffix(".json").read_text())
     assert card["test_metric"]["seen"] == row["seen"] and len(card["data"]["sha256"]) == 64
+    assert (card["data"]["regeneration_of"], card["data"]["note"]) == (original, "why")
     # The recorded command rebuilds the configuration the checkpoint was trained with.
     args = card["train_command"].split()[3:]
     rebuilt = tyro.cli(TrainConfig, args=args)

@@ -5,6 +5,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import pytest
+
 from lgrasp_env.objects.object_model import CollisionGeom, ObjectModel, RestingPose
 from lgrasp_env.objects.scanned.asset_cache import AssetCache
 
@@ -52,4 +54,23 @@ def test_a_forced_rebuild_replaces_the_entry(tmp_path):
     assert model.collision[0].mesh_file.read_text() == "v second"
     assert stats == {"built_by": "v second"}
     assert cache.load("thing", KEY)[1] == {"built_by": "v second"}
+    assert [p.name for p in tmp_path.iterdir()] == [f"thing-{KEY}"]
+
+
+def test_a_failed_swap_keeps_the_replaced_entry(tmp_path, monkeypatch):
+    import os
+
+    cache = AssetCache(tmp_path)
+    cache.store("thing", KEY, _builder("v first"))
+    real_replace = os.replace
+
+    def failing(src, dst):  # the new build cannot be moved into place (a full disc, say)
+        if Path(src).name.startswith(".tmp-") and not Path(src).name.endswith("-replaced"):
+            raise OSError("no space left")
+        return real_replace(src, dst)
+
+    monkeypatch.setattr(os, "replace", failing)
+    with pytest.raises(OSError, match="no space left"):
+        cache.store("thing", KEY, _builder("v second"), replace=True)
+    assert cache.load("thing", KEY)[1] == {"built_by": "v first"}
     assert [p.name for p in tmp_path.iterdir()] == [f"thing-{KEY}"]

@@ -90,6 +90,8 @@ class AssetCache:
                 os.replace(tmp, final)
             except OSError:  # another process finished the same entry first: keep theirs
                 if not (final / MODEL_FILE).is_file():
+                    if old.exists():  # the swap failed: put the replaced entry back
+                        os.replace(old, final)
                     raise
         finally:
             for leftover in (tmp, old):

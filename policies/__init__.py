@@ -89,7 +89,7 @@ for _name, _description in (
 
 
 # "depth-long" before "depth" so that trained_model removes it whole.
-VARIANT_SUFFIXES = ("primitives", "lean", "scenes", "depth-long", "depth")
+VARIANT_SUFFIXES = ("primitives", "rgb", "lean", "scenes", "depth-long", "depth")
 
 
 def _register_variant(base: str, suffix: str, note: str) -> None:
@@ -102,26 +102,31 @@ def _register_variant(base: str, suffix: str, note: str) -> None:
     )
 
 
-# The same four architectures trained on the primitives dataset only (the checkpoints before
-# household training), and GraspMamba and its ablation in the lean CPU architecture (head
-# bilinear-half, fitted windows) trained on the household data with the same budget, and
-# the same with the quarter head on scene batches (``--head bilinear-quarter --scene-batches``),
-# and that recipe with depth as a fourth input channel (``--use-depth``), and the depth recipe
-# with twice the second stage's batches (``--epochs 4``): for comparisons, not in the default
-# benchmark run.
+def _register_alias(base: str, suffix: str) -> None:
+    """``BASE-SUFFIX``: a former name of ``base``'s own checkpoint (scripts keep working)."""
+    entry = _REGISTRY[base]
+    _REGISTRY[f"{base}-{suffix}"] = PolicyEntry(
+        entry.target, entry.checkpoint, f"{entry.description}, as {base}", default=False
+    )
+
+
+# The four defaults are trained on the household data with depth as a fourth input channel,
+# scene batches and a 100,056-sample budget (the -depth recipe with twice the second stage;
+# they were NAME-depth-long, names kept as aliases). Beside them, for comparisons and not in
+# the default benchmark run: the same architectures trained on the primitives dataset only,
+# and on the household data from RGB with 65,088 samples (the defaults before, NAME-rgb);
+# GraspMamba and its ablation in the lean CPU architecture (head bilinear-half, fitted
+# windows), with the quarter head on scene batches (-scenes), and that with depth (-depth).
 for _name in ("graspmamba", "graspmamba-nofusion", "grconvnet", "ggcnn"):
     _register_variant(_name, "primitives", "trained on primitives only")
+    _register_variant(_name, "rgb", "household RGB, 65,088 samples (the defaults before depth)")
+    _register_alias(_name, "depth-long")
 for _name in ("graspmamba", "graspmamba-nofusion"):
     _register_variant(_name, "lean", "lean architecture (2.5x faster training)")
     _register_variant(
         _name, "scenes", "lean with the quarter head, trained on scene batches (4.5x faster)"
     )
     _register_variant(_name, "depth", "the -scenes recipe with depth as a fourth input channel")
-    _register_variant(_name, "depth-long", "the -depth recipe with twice the second stage")
-# GG-CNN on the same inputs, data order and budget as NAME-depth-long (its own architecture).
-_register_variant(
-    "ggcnn", "depth-long", "depth, scene batches and the -depth-long budget (100,056 samples)"
-)
 
 
 def available_policies() -> tuple[str, ...]:
@@ -186,8 +191,8 @@ def load_checkpoint(path: str | Path, **kwargs: Any) -> Policy:
 
 def trained_model(name: str) -> str:
     """The ``policies.train --model`` a registered learned policy was trained as: its name
-    without a variant suffix (training data ``-primitives``, architecture ``-lean``, recipe
-    ``-scenes``, inputs ``-depth``, schedule ``-depth-long``)."""
+    without a variant suffix (training data ``-primitives``, inputs ``-rgb`` and ``-depth``,
+    architecture ``-lean``, recipe ``-scenes``, the defaults' former name ``-depth-long``)."""
     for suffix in VARIANT_SUFFIXES:
         name = name.removesuffix(f"-{suffix}")
     return name

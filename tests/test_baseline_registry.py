@@ -34,7 +34,9 @@ def test_committed_card_records_the_household_training(name):
     if not path.is_file():
         pytest.skip(f"{name}.pt is not committed yet")
     card = json.loads(path.with_suffix(".json").read_text())
-    graspmamba = json.loads(policies.checkpoint_path("graspmamba").with_suffix(".json").read_text())
+    # The baselines were trained beside the RGB household models (65,088 samples each).
+    rgb = policies.checkpoint_path("graspmamba-rgb").with_suffix(".json")
+    graspmamba = json.loads(rgb.read_text())
     assert card["policy"] == name and card["size_mb"] <= 20
     # The same household data, or a regeneration of it with the same command (named so).
     household = graspmamba["data"]["sha256"]

@@ -11,18 +11,20 @@ import pytest
 import policies
 
 ARCHITECTURES = ("graspmamba", "graspmamba-nofusion", "grconvnet", "ggcnn")
-# The household-trained checkpoints under the architecture's name, the primitives-only ones
-# kept beside them, and GraspMamba and its ablation in the lean architecture (and in the lean
-# one with the quarter head, trained on scene batches, with and without depth, and with depth
-# on a second stage twice as long, as GG-CNN too).
+# The defaults under the architecture's name (household data with depth, 100,056 samples),
+# the primitives-only and household-RGB checkpoints kept beside them, and GraspMamba and its
+# ablation in the lean architecture (and in the lean one with the quarter head, trained on
+# scene batches, with and without depth).
 LEARNED = (
     ARCHITECTURES
     + tuple(f"{a}-primitives" for a in ARCHITECTURES)
+    + tuple(f"{a}-rgb" for a in ARCHITECTURES)
     + ("graspmamba-lean", "graspmamba-nofusion-lean")
     + ("graspmamba-scenes", "graspmamba-nofusion-scenes")
     + ("graspmamba-depth", "graspmamba-nofusion-depth")
-    + ("graspmamba-depth-long", "graspmamba-nofusion-depth-long", "ggcnn-depth-long")
 )
+# The defaults' stages: one epoch, then four of 2,200 batches, depth, scene batches.
+DEFAULT_RECIPE = {"use_depth": True, "scene_batches": True, "epochs": 4, "max_batches": 2200}
 
 
 @pytest.fixture(scope="module")
@@ -56,14 +58,16 @@ def test_checkpoint_loads_matches_its_card_and_acts(name, encoder):
         scenes = {"head": "bilinear-quarter", "fit_windows": True, "scene_batches": True}
         assert {k: card["train_config"][k] for k in scenes} == scenes
         assert all("--scene-batches" in c for c in card["train_commands"])
-    if name.endswith(("-depth", "-depth-long")):
+    if name.endswith("-depth") or name in ARCHITECTURES:
         depth = {"scene_batches": True, "use_depth": True}
         if model.startswith("graspmamba"):
             depth["head"] = "bilinear-quarter"
         assert {k: card["train_config"][k] for k in depth} == depth
         assert all("--use-depth" in c for c in card["train_commands"])
-    if name.endswith("-depth-long"):
-        assert card["train_config"]["epochs"] == 4 and card["train_config"]["max_batches"] == 2200
+    if name in ARCHITECTURES:
+        assert {k: card["train_config"][k] for k in DEFAULT_RECIPE} == DEFAULT_RECIPE
+    if name.endswith("-rgb"):
+        assert not card["train_config"]["use_depth"] and card["train_config"]["epochs"] == 2
 
     policy = policies.load(name, text_encoder=encoder)
     assert policy.name == model
@@ -76,6 +80,31 @@ def test_checkpoint_loads_matches_its_card_and_acts(name, encoder):
     action = policy.act(obs)
     assert action.shape == (5,) and np.isfinite(action).all()
     assert 0 <= action[0] < 224 and 0 <= action[1] < 224 and action[3] > 0
+
+
+def test_the_defaults_share_data_and_sample_budget():
+    cards = [
+        json.loads(policies.checkpoint_path(a).with_suffix(".json").read_text())
+        for a in ARCHITECTURES
+    ]
+    # One dataset: the same hash, or a regeneration of it with the same command (named so).
+    original = cards[0]["data"]["sha256"]
+    assert all(original in (c["data"]["sha256"], c["data"].get("regeneration_of")) for c in cards)
+    for card in cards:
+        stage1, stage2 = card["train_commands"]
+        assert "--epochs 1 " in stage1 and "--max-batches" not in stage1
+        assert "--epochs 4 " in stage2 and "--max-batches 2200 " in stage2
+        assert "--lr 0.0005 " in stage2 and "--seed 1 " in stage2
+        assert card["train_config"]["batch_size"] == 8
+
+
+@pytest.mark.parametrize("architecture", ARCHITECTURES)
+def test_former_depth_long_names_load_the_defaults(architecture, encoder):
+    alias = f"{architecture}-depth-long"
+    assert alias in policies.available_policies() and alias not in policies.default_policies()
+    assert policies.checkpoint_path(alias) == policies.checkpoint_path(architecture)
+    assert policies.trained_model(alias) == architecture
+    assert policies.load(alias, text_encoder=encoder).name == architecture
 
 
 def test_actions_do_not_depend_on_the_process_thread_count(encoder):

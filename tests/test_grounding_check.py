@@ -21,6 +21,8 @@ from lgrasp_env.datasets import write_instance_mask, write_scene, write_split
 
 pytestmark = pytest.mark.usefixtures("one_torch_thread")
 SIZE = 64
+# The hand-made scenes below have no depth image: a model that reads RGB only.
+RGB_MODEL = "ggcnn-rgb"
 
 
 def test_partners_pair_each_sample_with_the_next_of_its_scene():
@@ -68,7 +70,7 @@ def _two_block_dataset(root: Path, scenes: int = 4) -> Path:
 
 def test_shares_partition_the_samples_and_chance_counts_the_objects_in_view(tmp_path):
     data = _two_block_dataset(tmp_path / "blocks")
-    cfg = GroundingConfig(data=data, models=("ggcnn",), splits=("test_seen",), threads=1)
+    cfg = GroundingConfig(data=data, models=(RGB_MODEL,), splits=("test_seen",), threads=1)
     (row,) = check(cfg)
     shares = row["test_seen"]
     assert shares["n"] == 8  # every sample of a two-object scene, once
@@ -76,11 +78,11 @@ def test_shares_partition_the_samples_and_chance_counts_the_objects_in_view(tmp_
     assert 0.0 <= shares["same_pick"] <= 1.0 - shares["on_nothing"]
     assert shares["chance"] == pytest.approx(0.5)  # two listed objects in every view
     table = markdown([row], cfg.splits)
-    assert "| ggcnn | test_seen |" in table and "| 8 |" in table
+    assert f"| {RGB_MODEL} | test_seen |" in table and "| 8 |" in table
     # No manifest, so no scene reads back into its objects: one "unknown" kind holds them all.
     assert shares["by_expression"] == {"unknown": {"on_target": shares["on_target"], "n": 8}}
     kinds = markdown_by_expression([row], cfg.splits)
-    assert kinds.splitlines()[-1].startswith("| ggcnn | test_seen | — | — | — | — | — | ")
+    assert kinds.splitlines()[-1].startswith(f"| {RGB_MODEL} | test_seen | — | — | — | — | — | ")
 
 
 def test_a_prediction_on_the_object_that_fills_the_view_is_scored_by_its_instruction(tmp_path):
@@ -99,7 +101,7 @@ def test_a_prediction_on_the_object_that_fills_the_view_is_scored_by_its_instruc
         stems += write_scene(root, f"{i:08d}", rgb, "a mat", ["coin", "mat", "cup"], samples)
         write_instance_mask(root, f"{i:08d}", labels)
     write_split(root, "test_seen", stems)
-    cfg = GroundingConfig(data=root, models=("ggcnn",), splits=("test_seen",), threads=1)
+    cfg = GroundingConfig(data=root, models=(RGB_MODEL,), splits=("test_seen",), threads=1)
     shares = check(cfg)[0]["test_seen"]
     assert shares["n"] == 6
     assert (shares["on_target"], shares["on_other"], shares["on_nothing"]) == (0.5, 0.5, 0.0)
@@ -120,12 +122,12 @@ def test_a_lone_object_filling_the_view_is_found(tmp_path):
         stems += write_scene(root, f"{i:08d}", rgb, "a mat", ["mat"], {0: ("the mat", rects)})
         write_instance_mask(root, f"{i:08d}", labels)
     write_split(root, "test_seen", stems)
-    cfg = GroundingConfig(data=root, models=("ggcnn",), splits=("test_seen",), threads=1)
+    cfg = GroundingConfig(data=root, models=(RGB_MODEL,), splits=("test_seen",), threads=1)
     (row,) = check(cfg)
     shares = row["test_seen"]
     assert (shares["alone_on_object"], shares["alone_n"], shares["n"]) == (1.0, 3, 0)
     assert shares["on_target"] is None
-    assert "| ggcnn | test_seen | — |" in markdown([row], cfg.splits)
+    assert f"| {RGB_MODEL} | test_seen | — |" in markdown([row], cfg.splits)
 
 
 def test_the_committed_graspmamba_follows_the_instruction_in_seen_clutter(tmp_path):
@@ -152,7 +154,7 @@ def test_a_split_without_multi_object_scenes_is_refused(tmp_path):
     data = write_bar_dataset(tmp_path / "bars")
     for scene in range(8):
         write_instance_mask(data, f"{scene:08d}", np.zeros((SIZE, SIZE), dtype=np.uint8))
-    cfg = GroundingConfig(data=data, models=("ggcnn",), splits=("test_seen",), threads=1)
+    cfg = GroundingConfig(data=data, models=(RGB_MODEL,), splits=("test_seen",), threads=1)
     with pytest.raises(
         ValueError, match="no scene naming two or more objects and no view of a single"
     ):
@@ -163,7 +165,7 @@ def test_a_dataset_without_masks_names_the_backfill_command(tmp_path):
     from tiny_grasp_dataset import write_bar_dataset
 
     data = write_bar_dataset(tmp_path / "bars")
-    cfg = GroundingConfig(data=data, models=("ggcnn",), splits=("test_seen",), threads=1)
+    cfg = GroundingConfig(data=data, models=(RGB_MODEL,), splits=("test_seen",), threads=1)
     with pytest.raises(Exception, match="add_instance_masks"):
         check(cfg)
 

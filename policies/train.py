@@ -76,7 +76,8 @@ class TrainConfig:
     None trains a small ResNet in its place."""
     proposal_checkpoint: Path | None = None
     """CLIP-Fusion: the frozen GR-ConvNet whose top-K rectangles are scored (a policies.train
-    checkpoint; None: the registered grconvnet's)."""
+    checkpoint; None: the committed GR-ConvNet on the run's input, ``grconvnet`` (RGB-D)
+    with --use-depth, else ``grconvnet-rgb``)."""
     text_encoder: Literal["minilm", "clip"] = "minilm"
     """Frozen sentence encoder."""
     text_encoder_path: Path | None = None
@@ -208,12 +209,11 @@ def _model_kwargs(cfg: TrainConfig, text_dim: int) -> dict[str, Any]:
 
 
 def proposal_checkpoint(cfg: TrainConfig) -> Path:
-    """CLIP-Fusion's proposal network: ``--proposal-checkpoint`` or the registered grconvnet."""
-    import policies
+    """CLIP-Fusion's proposal network: ``--proposal-checkpoint``, or the committed GR-ConvNet
+    trained on the same input (``train_checks.default_proposer``)."""
+    from policies.train_checks import default_proposer
 
-    path = cfg.proposal_checkpoint or policies.checkpoint_path("grconvnet")
-    assert path is not None
-    return Path(path)
+    return Path(cfg.proposal_checkpoint or default_proposer(cfg.use_depth))
 
 
 def load_frozen_parts(cfg: TrainConfig, model: torch.nn.Module) -> None:

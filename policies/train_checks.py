@@ -62,10 +62,8 @@ def check_train_config(cfg: Any) -> None:
     if rn50 is not None and not Path(rn50).is_file():
         raise ConfigError(f"--clip-rn50-path {rn50}: no such file (OpenAI's RN50.pt, local)")
     if cfg.model == "clip-fusion":
-        import policies
-
-        proposer = getattr(cfg, "proposal_checkpoint", None) or policies.checkpoint_path(
-            "grconvnet"
+        proposer = getattr(cfg, "proposal_checkpoint", None) or default_proposer(
+            getattr(cfg, "use_depth", False)
         )
         if not Path(proposer).is_file():
             raise ConfigError(
@@ -84,3 +82,14 @@ def check_train_config(cfg: Any) -> None:
         raise ConfigError(f"--init-from {cfg.init_from}: no such checkpoint file")
     if cfg.resume and not (Path(cfg.out) / "last.pt").is_file():
         raise ConfigError(f"--resume: no checkpoint to resume from at {Path(cfg.out) / 'last.pt'}")
+
+
+def default_proposer(use_depth: bool) -> Path:
+    """CLIP-Fusion's proposer when none is given: the committed GR-ConvNet trained on the
+    same input, ``grconvnet`` (RGB-D) or ``grconvnet-rgb`` (the one the committed
+    ``clip-fusion`` was trained with, before the defaults read depth)."""
+    import policies
+
+    path = policies.checkpoint_path("grconvnet" if use_depth else "grconvnet-rgb")
+    assert path is not None
+    return path

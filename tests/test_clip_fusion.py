@@ -162,3 +162,21 @@ def test_config_checks_name_missing_pretrained_files(tmp_path):
     with pytest.raises(ConfigError, match=f"--clip-rn50-path {absent}: no such file"):
         check_train_config(TrainConfig(model="cliport", clip_rn50_path=absent, **base))
     check_train_config(TrainConfig(model="cliport", **base))
+
+
+def test_the_default_proposer_is_the_committed_grconvnet_on_the_same_input():
+    import policies
+    from policies.checkpoint_file import read_checkpoint
+    from policies.train_checks import default_proposer
+
+    assert default_proposer(True) == policies.checkpoint_path("grconvnet")
+    assert default_proposer(False) == policies.checkpoint_path("grconvnet-rgb")
+    assert read_checkpoint(default_proposer(True)).get("use_depth") is True
+    rgb = read_checkpoint(default_proposer(False))
+    assert not rgb.get("use_depth")
+    # The committed clip-fusion (trained from RGB with the default) froze exactly that one.
+    frozen = read_checkpoint(policies.checkpoint_path("clip-fusion"))["state_dict"]
+    assert all(
+        torch.equal(frozen[f"proposer.{k}"].float(), v.float())
+        for k, v in rgb["state_dict"].items()
+    )

@@ -122,6 +122,8 @@ class RunPlan:
     skipped: dict[str, str]
     privileged: tuple[str, ...]
     out: Path
+    policy_files: dict[str, dict[str, str]] = dataclasses.field(default_factory=dict)
+    """The file behind each label and its sha256 (``running.policy_files``)."""
 
 
 def resolve_policies(
@@ -222,7 +224,7 @@ def make_tasks(config: RunConfig, policy_labels: list[str]) -> list[EpisodeTask]
 def prepare(config: RunConfig) -> RunPlan:
     """Check everything that can be checked before any work (raises ``LGraspError``s that
     name the field and the valid choices); writes nothing."""
-    from benchmarks.running import run_plan
+    from benchmarks.running import policy_files, run_plan
 
     run_plan.check_counts(config)
     run_plan.check_objects(config.object_set, config.object_split)
@@ -234,7 +236,10 @@ def prepare(config: RunConfig) -> RunPlan:
     out = config.out or run_plan.default_out(config)
     if out.exists() and not out.is_dir():
         raise ConfigError(f"--out {out} exists and is not a folder")
-    return RunPlan(config, labels, skipped, privileged, out)
+    files = policy_files.policy_files(labels)
+    if out.is_dir():
+        policy_files.check_unchanged(out, files)
+    return RunPlan(config, labels, skipped, privileged, out, files)
 
 
 def run(config: RunConfig) -> Path:
@@ -247,7 +252,7 @@ def execute(plan: RunPlan) -> Path:
     from tqdm import tqdm
 
     from benchmarks.reporting.run_report import run_notes, run_title, write_run_report
-    from benchmarks.running import run_plan
+    from benchmarks.running import policy_files, run_plan
     from benchmarks.running.parallel import run_tasks
     from benchmarks.running.reproducibility_check import pick_tasks, replay
     from benchmarks.running.results_store import ResultsStore
@@ -279,6 +284,8 @@ def execute(plan: RunPlan) -> Path:
     header.update(
         skipped_policies=plan.skipped,
         privileged_policies=list(plan.privileged),
+        # Earlier invocations' labels stay, so a later resume of them is still checked.
+        policy_files={**policy_files.recorded_policy_files(out / "run.json"), **plan.policy_files},
         episodes_done_at_start=done_before,
         started_utc=entry["started_utc"],
         history=[*run_plan.previous_history(out / "run.json"), entry],

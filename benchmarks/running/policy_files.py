@@ -13,13 +13,13 @@ pins them.
 
 from __future__ import annotations
 
-import hashlib
 import json
 from collections.abc import Iterable
 from pathlib import Path
 from typing import Any
 
 from lgrasp_env.cli_errors import ConfigError
+from policies.checkpoint_file import file_sha256
 
 
 def spec_file(label: str) -> Path | None:
@@ -38,21 +38,13 @@ def spec_file(label: str) -> Path | None:
     return None
 
 
-def _sha256(path: Path) -> str:
-    digest = hashlib.sha256()
-    with path.open("rb") as f:
-        for chunk in iter(lambda: f.read(1 << 20), b""):
-            digest.update(chunk)
-    return digest.hexdigest()
-
-
 def policy_files(labels: Iterable[str]) -> dict[str, dict[str, str]]:
     """``{label: {"file": path, "sha256": hex}}`` for every label backed by one file."""
     files = {}
     for label in labels:
         path = spec_file(label)
         if path is not None and path.is_file():
-            files[label] = {"file": str(path), "sha256": _sha256(path)}
+            files[label] = {"file": str(path), "sha256": file_sha256(path)}
     return files
 
 

@@ -85,6 +85,10 @@ def test_resuming_after_the_policy_file_changed_stops_with_one_line(tmp_path: Pa
     assert first.returncode == 0, first.stderr[-2000:]
     recorded = json.loads((out / "run.json").read_text())["policy_files"]
     assert recorded[label]["sha256"] == hashlib.sha256(source.read_bytes()).hexdigest()
+    sha = recorded[label]["sha256"][:12]
+    assert (
+        f"policy files (sha256): {label} = my_policy.py {sha}" in (out / "summary.md").read_text()
+    )
 
     source.write_text(source.read_text() + "\n# edited after the first run\n")
     second = run(2)

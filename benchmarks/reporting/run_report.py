@@ -40,8 +40,25 @@ def run_notes(header: dict[str, Any]) -> list[str]:
         f"objects sha256 {manifest_digest(header)}, {config.get('workers')} worker(s) "
         f"({config.get('backend')}), wall time {float(header.get('wall_s') or 0):.0f} s for "
         f"{header.get('episodes_run', 0)} new episodes",
+        *policy_files_lines(header),
         *summary_lines(header.get("reproducibility") or []),
     ]
+
+
+def policy_files_lines(header: dict[str, Any]) -> list[str]:
+    """One line naming the file and sha256 behind each policy of the run that has one, so two
+    summaries of ``graspmamba`` say whether they are the same checkpoint."""
+    files = header.get("policy_files") or {}
+    labels = [
+        label for label in (header.get("config") or {}).get("policies") or [] if label in files
+    ]
+    if not labels:
+        return []
+    named = [
+        f"{label} = {Path(files[label]['file']).name} {files[label]['sha256'][:12]}"
+        for label in labels
+    ]
+    return ["policy files (sha256): " + ", ".join(named)]
 
 
 def write_run_report(

@@ -15,7 +15,8 @@ from pathlib import Path
 import pytest
 
 import policies
-from benchmarks.running.policy_files import check_unchanged, policy_files, spec_file
+from benchmarks.running.policy_files import check_unchanged, policy_files
+from benchmarks.running.policy_loading import spec_file
 from lgrasp_env.cli_errors import ConfigError
 
 ROOT = Path(__file__).resolve().parent.parent

@@ -18,24 +18,9 @@ from collections.abc import Iterable
 from pathlib import Path
 from typing import Any
 
+from benchmarks.running.policy_loading import spec_file
 from lgrasp_env.cli_errors import ConfigError
 from policies.checkpoint_file import file_sha256
-
-
-def spec_file(label: str) -> Path | None:
-    """The file ``label`` loads its weights or code from, or None if it is not one file."""
-    import policies
-
-    if label.startswith("tcp://"):
-        return None
-    if label in policies.available_policies():
-        return policies.checkpoint_path(label)
-    if label.endswith(".pt"):
-        return Path(label)
-    location, sep, _ = label.rpartition(":")
-    if sep and location.endswith(".py"):
-        return Path(location)
-    return None
 
 
 def policy_files(labels: Iterable[str]) -> dict[str, dict[str, str]]:

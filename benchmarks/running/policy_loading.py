@@ -62,6 +62,22 @@ def load_policy(spec: str, **kwargs: Any) -> Any:
     )
 
 
+def spec_file(spec: str) -> Path | None:
+    """The one file ``spec`` loads its weights or code from (a registered name's checkpoint, a
+    ``.pt`` path, a ``file.py:Class`` source), or None (servers, modules, entry points, and
+    registered policies without a checkpoint such as ``oracle``)."""
+    import policies
+
+    if spec.startswith("tcp://"):
+        return None
+    if spec in policies.available_policies():
+        return policies.checkpoint_path(spec)
+    if spec.endswith(".pt"):
+        return Path(spec)
+    location, sep, _ = spec.rpartition(":")
+    return Path(location) if sep and location.endswith(".py") else None
+
+
 def _attr_from_file(path: Path, attr: str, spec: str) -> Any:
     if not path.is_file():
         raise FileNotFoundError(f"policy spec {spec!r}: no such file {path.resolve()}")

@@ -18,11 +18,13 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from benchmarks.reporting.aim_tables import aim_sections
 from benchmarks.reporting.breakdown_tables import breakdown_sections
 from benchmarks.reporting.report_section import ReportSection
 from benchmarks.reporting.section_rendering import sections_markdown
 from benchmarks.reporting.statistics import (
     Interval,
+    format_p_value,
     mcnemar_exact,
     wilson_half_width_bound,
     wilson_interval,
@@ -194,7 +196,7 @@ def summary_sections(
             test = mcnemar_exact([a[s] for s in seeds], [b[s] for s in seeds])
             paired_rows.append(
                 (env_column(env_id, envs), top, policy, str(test.only_a), str(test.only_b),
-                 _fmt_p(test.p_value))
+                 format_p_value(test.p_value))
             )  # fmt: skip
     sections.append(
         ReportSection(
@@ -206,13 +208,11 @@ def summary_sections(
             "(how likely such a split would be if the two were equally good).",
         )
     )
+    labels = {e: env_column(e, envs) for e in envs}
+    sections += aim_sections(records, policies, envs, labels, refs)
     sections += breakdown_sections(records, policies, envs)
     sections += variant_sections(records)
     return sections
-
-
-def _fmt_p(p: float) -> str:
-    return f"{p:.2g}" if p < 0.001 else f"{p:.3f}"
 
 
 CSV_FIELDS = (
@@ -226,10 +226,14 @@ VARIANT_CSV_FIELDS = (
 )  # fmt: skip
 
 
+# Added after the others so that columns read by position keep their place.
+AIM_CSV_FIELDS = ("aimed_object",)
+
+
 def write_csv(path: Path, records: Sequence[dict[str, Any]]) -> None:
     """One row per episode; nested fields as JSON, the error as its last line."""
     with path.open("w", newline="", encoding="utf-8") as f:
-        writer = csv.DictWriter(f, fieldnames=CSV_FIELDS + VARIANT_CSV_FIELDS)
+        writer = csv.DictWriter(f, fieldnames=CSV_FIELDS + VARIANT_CSV_FIELDS + AIM_CSV_FIELDS)
         writer.writeheader()
         for r in records:
             timings = r.get("timings") or {}
@@ -244,6 +248,7 @@ def write_csv(path: Path, records: Sequence[dict[str, Any]]) -> None:
                     "error": error.strip().splitlines()[-1] if error else None,
                     **{k: r.get(k) for k in VARIANT_CSV_FIELDS},
                     "variant": r.get("variant", "nominal"),
+                    "aimed_object": r.get("aimed_object"),
                 }
             )
 

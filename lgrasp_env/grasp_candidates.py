@@ -36,7 +36,7 @@ class GraspCandidate:
     score: float  # lower is better
 
 
-def _ray_hit_heights(
+def ray_hit_heights(
     model, data, xy: np.ndarray, top: float, rays: VisualMeshRays | None = None
 ) -> tuple[np.ndarray, np.ndarray]:
     """Height of the first visible surface below each (x, y) row and the body hit (-inf, -1:
@@ -102,7 +102,7 @@ def fingers_clear_many(
     if not cast:
         return clear
     top = 1.0
-    heights, bodies = _ray_hit_heights(
+    heights, bodies = ray_hit_heights(
         model, data, np.concatenate([points[k] for k in cast]), top, rays
     )
     per_grasp = len(points[cast[0]])

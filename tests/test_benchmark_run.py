@@ -116,6 +116,11 @@ def test_learned_policy_without_checkpoint_names_file_and_command(monkeypatch, t
         load_policy("ggcnn")
 
 
+def raising_or_nan(by_policy: dict, policies_under_test: tuple) -> list[dict]:
+    """The broken policies' records: no grasp was executed, so there is no aim."""
+    return by_policy[policies_under_test[3]] + by_policy[policies_under_test[4]]
+
+
 @needs_env
 def test_reference_run_records_and_report(reference: Path, policies_under_test: tuple) -> None:
     records = list(read_records(reference / "episodes.jsonl"))
@@ -136,6 +141,9 @@ def test_reference_run_records_and_report(reference: Path, policies_under_test: 
     assert all(len(v) == 1 for v in by_episode.values())
     by_policy = {p: [r for r in records if r["policy"] == p] for p in policies_under_test}
     assert all(r["success"] for r in by_policy["oracle"])
+    # Every executed grasp records what it was aimed at; the oracle's is the target.
+    assert all(r["aimed_object"] == r["target"] for r in by_policy["oracle"])
+    assert all("aimed_object" not in r for r in raising_or_nan(by_policy, policies_under_test))
     assert all(len(r["action"]) == 5 and r["timings"]["policy_s"] >= 0 for r in by_policy["random"])
 
     raising, nan = by_policy[policies_under_test[3]], by_policy[policies_under_test[4]]
@@ -156,6 +164,10 @@ def test_reference_run_records_and_report(reference: Path, policies_under_test: 
     # The last episode, re-run in a fresh env, reproduced its record.
     assert [r["identical"] for r in header["reproducibility"]] == [True]
     assert "Reproducibility check: 1 of 1 episodes" in summary
+    assert (
+        f"| oracle | Single | 1.00 [0.34, 1.00] ({EPISODES}/{EPISODES}) | {EPISODES}/{EPISODES} |"
+        in summary
+    )
     csv_lines = (reference / "episodes.csv").read_text().splitlines()
     assert len(csv_lines) == len(records) + 1
     assert (reference / "success.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"

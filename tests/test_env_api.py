@@ -81,7 +81,8 @@ def test_same_seed_gives_identical_episode(fixture, request):
     assert obs_a["instruction"] == obs_b["instruction"]
     assert info_a["objects"] == info_b["objects"]
     assert reward_a == reward_b
-    for key in ("success", "failure_reason", "lifted_object", "executed_pose", "target_rise"):
+    keys = ("success", "failure_reason", "lifted_object", "aimed_object", "executed_pose")
+    for key in (*keys, "target_rise"):
         assert step_a[key] == step_b[key], key
 
 

@@ -114,6 +114,12 @@ def test_reproducibility_check_picks_latest_of_each_stretch() -> None:
     a = make_record("LangGrasp-Single-v0", "oracle", 1)
     b = {**a, "timings": {"policy_s": 99.0}, "success": False}
     assert differing_fields(a, b) == ["success"]
+    # A record from before the aim was recorded: its replay adds the field, not a difference;
+    # a record that has it must match it.
+    assert differing_fields(a, {**a, "aimed_object": "cube"}) == []
+    aimed = {**a, "aimed_object": "cube"}
+    assert differing_fields(aimed, {**aimed, "aimed_object": None}) == ["aimed_object"]
+    assert differing_fields(aimed, a) == ["aimed_object"]
     lines = summary_lines(
         [{"episode": list(tasks[9].key), "identical": False, "differing_fields": ["success"]}]
     )

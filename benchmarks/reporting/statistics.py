@@ -83,3 +83,8 @@ def wilson_half_width_bound(trials: int, z: float = Z_95) -> float:
     if trials <= 0:
         return 0.5
     return z * math.sqrt(0.25 / trials + z * z / (4 * trials * trials)) / (1 + z * z / trials)
+
+
+def format_p_value(p: float) -> str:
+    """Two significant digits below 0.001, else three decimals."""
+    return f"{p:.2g}" if p < 0.001 else f"{p:.3f}"

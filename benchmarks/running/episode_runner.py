@@ -225,6 +225,8 @@ class EpisodeRunner:
             executed_pose=to_jsonable(step_info.get("executed_pose")),
             warnings=to_jsonable(step_info.get("warnings", [])),
         )
+        if "aimed_object" in step_info:  # the object the (last) grasp went for
+            record["aimed_object"] = to_jsonable(step_info["aimed_object"])
         if task.max_attempts > 1:
             record.update(attempts=attempt, first_attempt_failure_reason=first_reason)
         else:

@@ -16,6 +16,9 @@ from benchmarks.running.episode_runner import EpisodeTask
 from benchmarks.running.supervised_runner import DEFAULT_POLICY_TIMEOUT_S, SupervisedRunner
 
 IGNORED_FIELDS = ("timings",)
+# Fields later versions added to the records: one written before has none, and today's replay
+# having it is a change of version, not of outcome (a resumed older run would otherwise fail).
+ADDED_FIELDS = ("aimed_object",)
 
 
 def pick_tasks(tasks: Sequence[EpisodeTask], count: int) -> list[EpisodeTask]:
@@ -29,7 +32,9 @@ def pick_tasks(tasks: Sequence[EpisodeTask], count: int) -> list[EpisodeTask]:
 
 
 def differing_fields(a: dict[str, Any], b: dict[str, Any]) -> list[str]:
-    keys = (set(a) | set(b)) - set(IGNORED_FIELDS)
+    """Fields where record ``a`` and its replay ``b`` differ (``ADDED_FIELDS`` only where
+    ``a`` has them)."""
+    keys = (set(a) | set(b)) - set(IGNORED_FIELDS) - {k for k in ADDED_FIELDS if k not in a}
     return sorted(k for k in keys if a.get(k) != b.get(k))
 
 

@@ -63,7 +63,10 @@ def reset_info(env) -> dict[str, Any]:
     }
 
 
-def step_info(env, verdict, lifted, parsed, execution, invalid, seconds) -> dict[str, Any]:
+def step_info(
+    env, verdict, lifted, parsed, execution, invalid, seconds, aimed=None
+) -> dict[str, Any]:
+    """``aimed``: the ``ObjectInstance`` the action was aimed at (``grasp_aim``), or None."""
     # Third-person frames grabbed during the motion (rgb_array_list only).
     timings = {"step": seconds, "render": getattr(env, "_step_render_seconds", 0.0)}
     warnings: dict[str, int] = {}
@@ -91,6 +94,8 @@ def step_info(env, verdict, lifted, parsed, execution, invalid, seconds) -> dict
         "target_instance": target.instance,
         "target_name": target.model.name,
         "lifted_object": verdict.lifted_object,
+        "aimed_object": None if aimed is None else aimed.model.id,
+        "aimed_instance": None if aimed is None else aimed.instance,
         "target_rise": verdict.target_rise,
         "executed_pose": {
             "position": [float(v) for v in position],

@@ -32,6 +32,7 @@ from lgrasp_env.envs.randomization import (
 )
 from lgrasp_env.envs.shake_verdict import shake_and_judge
 from lgrasp_env.exceptions import SceneError, UnknownNameError
+from lgrasp_env.grasp_aim import aimed_instance
 from lgrasp_env.grasp_candidates import MIN_SIDE_GAP, GraspCandidate, scene_candidates
 from lgrasp_env.mujoco_warnings import route_mujoco_warnings
 from lgrasp_env.objects.object_model import without_grasps_wider_than
@@ -332,6 +333,8 @@ class LangGraspEnv(gym.Env):
         self._frame_counter = 0
         self._step_render_seconds = 0.0
         execution = None
+        # Read before anything moves: what the action was aimed at, whatever happens next.
+        aimed = aimed_instance(model, data, self.scene, lifted)
         invalid = invalid_reason(lifted, self.arena)
         if invalid is not None:
             verdict = Verdict(False, "invalid_grasp", None, 0.0)
@@ -379,7 +382,7 @@ class LangGraspEnv(gym.Env):
         terminated = verdict.success or self.attempts >= self.max_attempts
         self._done = terminated
         info = episode_info.step_info(
-            self, verdict, lifted, parsed, execution, invalid, time.perf_counter() - start
+            self, verdict, lifted, parsed, execution, invalid, time.perf_counter() - start, aimed
         )
         if not terminated:
             self._retreat()

@@ -15,7 +15,12 @@ from typing import Any
 
 import tyro
 
-from benchmarks.running.results_store import EPISODES_FILE, read_records, record_key
+from benchmarks.running.results_store import (
+    EPISODES_FILE,
+    differing_fields,
+    read_records,
+    record_key,
+)
 
 IGNORED_FIELDS = ("timings",)  # wall-clock measurements differ between any two runs
 # Fields records from before the evaluation variants lack: they read as these values.
@@ -47,8 +52,7 @@ def compare(a: Path, b: Path, subset: bool = False) -> list[str]:
         problems += [f"only in {a}: {_label(k)}" for k in sorted(set(left) - set(right))]
         problems += [f"only in {b}: {_label(k)}" for k in sorted(set(right) - set(left))]
     for key in sorted(set(left) & set(right)):
-        x, y = left[key], right[key]
-        fields = sorted(f for f in set(x) | set(y) if x.get(f) != y.get(f))
+        fields = differing_fields(left[key], right[key], IGNORED_FIELDS)
         if fields:
             problems.append(f"{_label(key)}: differs in {', '.join(fields)}")
     return problems

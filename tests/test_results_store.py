@@ -86,15 +86,20 @@ def test_finalize_gives_canonical_order_independent_of_arrival(tmp_path: Path) -
 def test_compare_runs_ignores_timings_and_reports_differences(tmp_path: Path) -> None:
     from benchmarks.compare_runs import compare
 
-    for name, slow, flip in (("a", 1.0, False), ("b", 9.0, False), ("c", 1.0, True)):
+    runs = (("a", 1.0, False, False), ("b", 9.0, False, False), ("c", 1.0, True, False),
+            ("d", 1.0, False, True))  # fmt: skip
+    for name, slow, flip, aimed in runs:
         with ResultsStore(tmp_path / name) as store:
             for seed in range(3):
                 record = make_record(
                     "LangGrasp-Single-v0", "oracle", seed, success=not (flip and seed == 1)
                 )
                 record["timings"] = {"policy_s": slow}
+                if aimed:  # written by a version that records the aim; "a" by one before it
+                    record["aimed_object"] = "cube"
                 store.append(record)
     assert compare(tmp_path / "a", tmp_path / "b") == []
+    assert compare(tmp_path / "a", tmp_path / "d") == []
     problems = compare(tmp_path / "a", tmp_path / "c")
     assert problems == [
         "('LangGrasp-Single-v0', 'primitives', 'all', 'oracle', 1): differs in failure_reason, success"
@@ -115,11 +120,10 @@ def test_reproducibility_check_picks_latest_of_each_stretch() -> None:
     b = {**a, "timings": {"policy_s": 99.0}, "success": False}
     assert differing_fields(a, b) == ["success"]
     # A record from before the aim was recorded: its replay adds the field, not a difference;
-    # a record that has it must match it.
-    assert differing_fields(a, {**a, "aimed_object": "cube"}) == []
+    # records that both have it must match in it.
     aimed = {**a, "aimed_object": "cube"}
+    assert differing_fields(a, aimed) == [] and differing_fields(aimed, a) == []
     assert differing_fields(aimed, {**aimed, "aimed_object": None}) == ["aimed_object"]
-    assert differing_fields(aimed, a) == ["aimed_object"]
     lines = summary_lines(
         [{"episode": list(tasks[9].key), "identical": False, "differing_fields": ["success"]}]
     )

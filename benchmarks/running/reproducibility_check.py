@@ -12,13 +12,11 @@ from __future__ import annotations
 from collections.abc import Sequence
 from typing import Any
 
+from benchmarks.running import results_store
 from benchmarks.running.episode_runner import EpisodeTask
 from benchmarks.running.supervised_runner import DEFAULT_POLICY_TIMEOUT_S, SupervisedRunner
 
 IGNORED_FIELDS = ("timings",)
-# Fields later versions added to the records: one written before has none, and today's replay
-# having it is a change of version, not of outcome (a resumed older run would otherwise fail).
-ADDED_FIELDS = ("aimed_object",)
 
 
 def pick_tasks(tasks: Sequence[EpisodeTask], count: int) -> list[EpisodeTask]:
@@ -32,10 +30,8 @@ def pick_tasks(tasks: Sequence[EpisodeTask], count: int) -> list[EpisodeTask]:
 
 
 def differing_fields(a: dict[str, Any], b: dict[str, Any]) -> list[str]:
-    """Fields where record ``a`` and its replay ``b`` differ (``ADDED_FIELDS`` only where
-    ``a`` has them)."""
-    keys = (set(a) | set(b)) - set(IGNORED_FIELDS) - {k for k in ADDED_FIELDS if k not in a}
-    return sorted(k for k in keys if a.get(k) != b.get(k))
+    """Fields where record ``a`` and its replay ``b`` differ (``results_store.differing_fields``)."""
+    return results_store.differing_fields(a, b, IGNORED_FIELDS)
 
 
 def replay(

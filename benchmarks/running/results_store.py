@@ -27,6 +27,20 @@ KEY_FIELDS = (
     "variant", "max_attempts", "verdict_mode",
 )  # fmt: skip
 EpisodeKey = tuple[str, str, str, str, int, str, int, str]
+# Fields later versions added to the records (``aimed_object``: 2026-12-22). A record written
+# before one lacks it, so it is compared only where both records have it: a run resumed or
+# replayed by newer code differs from its older records in version, not in outcome.
+ADDED_FIELDS = ("aimed_object",)
+
+
+def differing_fields(
+    a: dict[str, Any], b: dict[str, Any], ignored: Iterable[str] = ("timings",)
+) -> list[str]:
+    """Fields where records ``a`` and ``b`` differ, ``ignored`` aside and ``ADDED_FIELDS``
+    only where both have them."""
+    keys = set(a) | set(b)
+    keys -= set(ignored) | {k for k in ADDED_FIELDS if k not in a or k not in b}
+    return sorted(k for k in keys if a.get(k) != b.get(k))
 
 
 class CorruptResultsError(LGraspError):

@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import json
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import tyro
@@ -88,8 +88,9 @@ def score_split(policy, data: Path, split: str, cfg: ScoreConfig) -> dict[str, f
     loader = DataLoader(dataset, cfg.batch_size, collate_fn=collate_grasp_samples)
     if getattr(policy.model, "generative", False):
         return _score_generative(policy, loader, split)
-    # The policy's strict decoding (peaks above threshold) and its best-pixel fallback.
-    strict, fallback = policy.decode, policy.fallback
+    # The policy's strict decoding (peaks above threshold) and its best-pixel fallback, read
+    # at the quality peak as GR-ConvNet's metric code does (policies act at the region centre).
+    strict, fallback = (replace(d, centre="peak") for d in (policy.decode, policy.fallback))
     hits, hits_pixel, hits_fallback, total = 0, 0, 0, 0
     for batch in tqdm(loader, desc=f"{policy.name} {split}", leave=False):
         with torch.no_grad():

@@ -21,6 +21,11 @@ from lgrasp_env.grasp import Grasp
 # Opening (m) for the best guess when no grasp passes the threshold: wide enough for most
 # household objects' narrow side (<= 73 mm is graspable), inside the 2F-85's 85 mm.
 FALLBACK_OPENING = 0.07
+# Where a policy reads each grasp (DecodeConfig.centre). "region" since 2026-12-22: a peak's
+# region covers every good grasp of the object, and its middle is the one that holds (the
+# peak often sits at an end of a lying bottle, which slips, or off a can's axis, which lands
+# a pad on the rim). The rectangle metric still decodes at the peak, as GR-ConvNet does.
+DEFAULT_CENTRE = "region"
 
 
 class LearnedGraspPolicy:
@@ -36,10 +41,13 @@ class LearnedGraspPolicy:
         decode: dict[str, Any] | None = None,
         device: str = "cpu",
         threads: int | None = 1,
+        centre: str = DEFAULT_CENTRE,
     ):
         """``threads``: CPU threads for inference, fixed so that an action is bit-identical in
         every process whatever its own setting (torch's CPU kernels sum in a thread-dependent
-        order, so 1 and 2 threads differ in the last bits); None uses the process's setting."""
+        order, so 1 and 2 threads differ in the last bits); None uses the process's setting.
+        ``centre``: where grasps are read (``DecodeConfig.centre``: ``"region"`` or
+        ``"peak"``, the decoding of the runs before 2026-12-22)."""
         from policies.models.grasp_decoding import DecodeConfig
 
         self.model = model.to(device).eval()
@@ -50,8 +58,12 @@ class LearnedGraspPolicy:
         # A policy must always act: when no peak passes the threshold, the best pixel is
         # executed at FALLBACK_OPENING (its own width map there is usually a sliver), and
         # ``last_decision`` says so, so the runner can report the episode as low-confidence.
-        self.decode = DecodeConfig(**{**(decode or {}), "fallback_to_argmax": False})
-        self.fallback = DecodeConfig(**{**(decode or {}), "fallback_to_argmax": True})
+        self.decode = DecodeConfig(
+            **{**(decode or {}), "fallback_to_argmax": False, "centre": centre}
+        )
+        self.fallback = DecodeConfig(
+            **{**(decode or {}), "fallback_to_argmax": True, "centre": centre}
+        )
         self.device = device
         self.threads = threads
         self.last_decision: dict[str, Any] = {}
@@ -64,10 +76,11 @@ class LearnedGraspPolicy:
         text_encoder: Any = None,
         threads: int | None = 1,
         sha256: str | None = None,
+        centre: str = DEFAULT_CENTRE,
     ) -> LearnedGraspPolicy:
         """Load a checkpoint written by ``policies.train``; ``text_encoder`` overrides the
-        encoder named in it (e.g. to share one instance between policies); ``threads`` as in
-        the constructor; ``sha256``: the file must have this hash (a committed checkpoint's
+        encoder named in it (e.g. to share one instance between policies); ``threads`` and
+        ``centre`` as in the constructor; ``sha256``: the file must have this hash (a committed checkpoint's
         card). Loaded with ``weights_only=True``; a broken file raises ``AssetError`` naming
         it."""
         from policies.checkpoint_file import read_checkpoint
@@ -94,6 +107,7 @@ class LearnedGraspPolicy:
             ckpt.get("decode"),
             device,
             threads,
+            centre,
         )
 
     def reset(self, env: Any) -> None:

@@ -129,3 +129,21 @@ def test_actions_do_not_depend_on_the_process_thread_count(encoder):
     finally:
         torch.set_num_threads(previous)
     np.testing.assert_array_equal(actions[0], actions[1])
+
+
+def test_policies_act_at_the_region_centre_and_the_peak_on_request(encoder):
+    rng = np.random.default_rng(2)
+    obs = {
+        "rgb": rng.integers(0, 255, (224, 224, 3), dtype=np.uint8),
+        "depth": np.full((224, 224), 0.7, np.float32),
+        "instruction": "pick up the red block",
+    }
+    region = policies.load("graspmamba", text_encoder=encoder)
+    peak = policies.load("graspmamba", text_encoder=encoder, centre="peak")
+    assert (region.decode.centre, region.fallback.centre) == ("region", "region")
+    assert (peak.decode.centre, peak.fallback.centre) == ("peak", "peak")
+    for policy in (region, peak):
+        action = policy.act(obs)
+        assert np.isfinite(action).all() and 0 <= action[0] < 224 and 0 <= action[1] < 224
+    with pytest.raises(ValueError, match="centre must be one of"):
+        policies.load("graspmamba", text_encoder=encoder, centre="middle")

@@ -16,6 +16,7 @@ from policies.models.grasp_decoding import (
     decode_grasps,
     find_peaks,
     grasp_to_rectangle,
+    region_centre,
 )
 
 SIZE = 224
@@ -128,3 +129,49 @@ def test_decoding_scales_with_the_map_size():
     assert decode_grasps(pos, one, 0 * one, 0.2 * one, config=DecodeConfig()) == []
     with pytest.raises(ValueError, match="image size"):
         DecodeConfig.for_image_size(0)
+
+
+def _bar(quality_at_left: float):
+    """A horizontal bar of good grasps (rows 100-110, cols 60-160) whose quality rises
+    slightly to the left end, as on a bottle lying down; widths differ along it."""
+    pos = np.zeros((SIZE, SIZE))
+    cols = np.arange(60, 161)
+    pos[100:111, 60:161] = 0.9 + (quality_at_left - 0.9) * (160 - cols) / 100
+    width = np.zeros((SIZE, SIZE))
+    width[100:111, 60:161] = np.where(cols < 110, 0.2, 0.3)
+    return pos, np.ones((SIZE, SIZE)), np.zeros((SIZE, SIZE)), width
+
+
+def test_region_centre_reads_the_middle_of_the_good_grasps_not_the_peak():
+    pos, cos, sin, width = _bar(quality_at_left=1.0)
+    cfg = DecodeConfig(q_sigma=0.5, angle_sigma=0.5, width_sigma=0.5, min_distance=5)
+    (at_peak,) = decode_grasps(pos, cos, sin, width, 1, cfg)
+    (centred,) = decode_grasps(
+        pos, cos, sin, width, 1, DecodeConfig(**{**vars(cfg), "centre": "region"})
+    )
+    assert at_peak.x < 70  # the best-scored end of the bar
+    assert abs(centred.x - 110.5) <= 1.0 and abs(centred.y - 105.5) <= 1.0
+    assert centred.width == pytest.approx(0.3 * cfg.width_scale, rel=0.05)  # read there
+    # A stricter region (only the top 2 % of the peak) stays near the peak's end.
+    strict = DecodeConfig(**{**vars(cfg), "centre": "region", "region_fraction": 0.98})
+    (near,) = decode_grasps(pos, cos, sin, width, 1, strict)
+    assert at_peak.x <= near.x < 80
+
+
+def test_region_centre_stays_inside_a_non_convex_region():
+    q = np.zeros((50, 50))
+    q[5:45, 5:10] = 1.0  # an L: its centroid lies outside it
+    q[40:45, 5:45] = 1.0
+    row, col = region_centre(q, 6, 6, 0.8)
+    assert q[row, col] == 1.0
+
+
+@pytest.mark.parametrize(
+    "kwargs, match",
+    [({"centre": "middle"}, r"centre must be one of \('peak', 'region'\)"),
+     ({"region_fraction": 0.0}, r"region_fraction must be in \(0, 1\]"),
+     ({"region_fraction": 1.5}, r"region_fraction must be in \(0, 1\]")],
+)  # fmt: skip
+def test_bad_decode_settings_name_the_field(kwargs, match):
+    with pytest.raises(ValueError, match=match):
+        DecodeConfig(**kwargs)

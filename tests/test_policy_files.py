@@ -96,3 +96,21 @@ def test_resuming_after_the_policy_file_changed_stops_with_one_line(tmp_path: Pa
     assert second.returncode == 2 and "Traceback" not in second.stderr
     assert "now loads" in second.stderr and "give --out a new folder" in second.stderr
     assert len((out / "episodes.jsonl").read_text().splitlines()) == 1  # nothing was added
+
+
+def test_a_checkpoint_run_decoded_at_the_peak_is_not_resumed_with_the_region_centre(
+    tmp_path: Path,
+):
+    from policies.learned_policy import DEFAULT_CENTRE
+
+    checkpoint = tmp_path / "best.pt"
+    checkpoint.write_bytes(b"weights")
+    now = policy_files([str(checkpoint)])
+    assert now[str(checkpoint)]["decode_centre"] == DEFAULT_CENTRE == "region"
+    same_file = {k: v for k, v in now[str(checkpoint)].items() if k != "decode_centre"}
+    # A header from before the decode was recorded: its episodes were read at the peak.
+    out = _folder(tmp_path / "old", {str(checkpoint): same_file}, [str(checkpoint)])
+    with pytest.raises(ConfigError, match=r"decode centre 'peak', but .* now use 'region'"):
+        check_unchanged(out, now)
+    # Recorded with the current decode: resumes.
+    check_unchanged(_folder(tmp_path / "new", now, [str(checkpoint)]), now)

@@ -22,14 +22,25 @@ from benchmarks.running.policy_loading import spec_file
 from lgrasp_env.cli_errors import ConfigError
 from policies.checkpoint_file import file_sha256
 
+# What a checkpoint's policy decodes its maps with: the file alone does not say, and the
+# learned policies moved from the peak to the region centre on 2026-12-22 with the same files.
+# Headers from before have no such entry: their episodes were read at the peak.
+DECODE_KEY = "decode_centre"
+DECODE_BEFORE = "peak"
+
 
 def policy_files(labels: Iterable[str]) -> dict[str, dict[str, str]]:
-    """``{label: {"file": path, "sha256": hex}}`` for every label backed by one file."""
+    """``{label: {"file": path, "sha256": hex}}`` for every label backed by one file, plus
+    ``decode_centre`` for a checkpoint (``learned_policy.DEFAULT_CENTRE``)."""
+    from policies.learned_policy import DEFAULT_CENTRE
+
     files = {}
     for label in labels:
         path = spec_file(label)
         if path is not None and path.is_file():
             files[label] = {"file": str(path), "sha256": file_sha256(path)}
+            if path.suffix == ".pt":
+                files[label][DECODE_KEY] = DEFAULT_CENTRE
     return files
 
 
@@ -71,7 +82,17 @@ def check_unchanged(out: Path, current: dict[str, dict[str, str]]) -> None:
         return
     for label in sorted(labels_with_records(out / "episodes.jsonl")):
         before, now = recorded.get(label), current.get(label)
-        if before is None or now is None or before.get("sha256") == now["sha256"]:
+        if before is None or now is None:
+            continue
+        decoded, decodes = before.get(DECODE_KEY, DECODE_BEFORE), now.get(DECODE_KEY)
+        if decodes is not None and decoded != decodes:
+            raise ConfigError(
+                f"--out {out}: its episodes of policy {label!r} read each grasp with decode "
+                f"centre {decoded!r}, but learned policies now use {decodes!r} (since "
+                "2026-12-22): the same checkpoint, another policy. Give --out a new folder, "
+                "or move the old one aside."
+            )
+        if before.get("sha256") == now["sha256"]:
             continue
         raise ConfigError(
             f"--out {out}: its episodes of policy {label!r} were run with {before.get('file')} "

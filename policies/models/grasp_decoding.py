@@ -3,7 +3,7 @@
 Smooth q (σ=2) and the angle map (σ=2) and the width map scaled by ``width_scale`` (σ=1),
 take the strongest local maxima of q at least ``min_distance`` apart and above
 ``threshold_abs`` (skimage's ``peak_local_max`` rules, border excluded), and read angle
-and width at each. GR-ConvNet multiplies the width by 150 although its targets are divided
+and width at each (or, with ``centre="region"``, at the middle of each peak's region). GR-ConvNet multiplies the width by 150 although its targets are divided
 by 112 (S/2 at 224), so rectangles come out 1.34× long; 150 is the faithful default and
 ``width_scale=112`` matches the targets.
 """
@@ -19,6 +19,7 @@ from lgrasp_env.grasp import Grasp, wrap_angle_half_pi
 
 # The map side GR-ConvNet's decoding constants were chosen for.
 REFERENCE_SIZE = 224
+CENTRES = ("peak", "region")  # DecodeConfig.centre
 
 
 @dataclass(frozen=True)
@@ -44,6 +45,21 @@ class DecodeConfig:
     pixel_centre: float = 0.5
     """Added to a peak's (col, row): 0.5 for continuous coordinates where pixel c covers
     [c, c+1) (the dataset's and env's), 0 for GR-ConvNet's integer indices."""
+    centre: str = "peak"
+    """Where each grasp is read: ``"peak"``, the quality maximum (GR-ConvNet's); ``"region"``,
+    the pixel nearest the centroid of the peak's connected region of q >= ``region_fraction``
+    x the peak (the middle of the good grasps, not their best-scored edge: on a bottle lying
+    down, its middle rather than one end)."""
+    region_fraction: float = 0.8
+    """With ``centre="region"``: the share of the peak's quality that bounds its region."""
+
+    def __post_init__(self) -> None:
+        if self.centre not in CENTRES:
+            raise ValueError(f"DecodeConfig.centre must be one of {CENTRES}, got {self.centre!r}")
+        if not 0.0 < self.region_fraction <= 1.0:
+            raise ValueError(
+                f"DecodeConfig.region_fraction must be in (0, 1], got {self.region_fraction}"
+            )
 
     @classmethod
     def for_image_size(cls, size: int, width_scale: float | None = None) -> DecodeConfig:
@@ -120,6 +136,19 @@ def find_peaks(
     return np.array(kept, dtype=np.int64).reshape(-1, 2)
 
 
+def region_centre(q: np.ndarray, row: int, col: int, fraction: float) -> tuple[int, int]:
+    """(row, col) of the pixel nearest the centroid of the connected region (4-neighbour) of
+    ``q >= fraction * q[row, col]`` that holds (row, col): a pixel of the region even when
+    the region is not convex."""
+    from scipy.ndimage import label
+
+    regions, _ = label(q >= fraction * q[row, col])
+    rows, cols = np.nonzero(regions == regions[row, col])
+    d2 = (rows - rows.mean()) ** 2 + (cols - cols.mean()) ** 2
+    k = int(np.argmin(d2))  # ties: the first in row-major order
+    return int(rows[k]), int(cols[k])
+
+
 def decode_grasps(
     pos: npt.ArrayLike,
     cos: npt.ArrayLike,
@@ -142,6 +171,8 @@ def decode_grasps(
         peaks = np.array([np.unravel_index(int(np.argmax(q)), q.shape)])
     grasps = []
     for row, col in peaks:
+        if config.centre == "region":
+            row, col = region_centre(q, int(row), int(col), config.region_fraction)
         w = max(float(width_px[row, col]), 1.0)  # a rectangle needs a positive opening
         grasps.append(
             Grasp(
@@ -188,4 +219,5 @@ __all__ = [
     "decode_output",
     "find_peaks",
     "grasp_to_rectangle",
+    "region_centre",
 ]

@@ -26,14 +26,15 @@ cannot place it; a high ``same pick`` is one that ignores it. A high ``on nothin
 ``alone`` is one that does not find objects; with a high ``alone``, one whose map peaks beside
 the objects when it cannot place the name. The dataset needs instance masks (``make_dataset`` writes them;
 ``benchmarks.add_instance_masks`` adds them). The top-1 grasp uses the policy's best-pixel
-fallback, so every sample has a centre. Prints a Markdown table and writes ``--out`` (JSON).
+fallback, so every sample has a centre, read at the quality peak as the rectangle metric
+reads it. Prints a Markdown table and writes ``--out`` (JSON).
 """
 
 from __future__ import annotations
 
 import json
 from collections import defaultdict
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
@@ -139,6 +140,9 @@ def check_split(
             "a single listed object"
         )
     needed = sorted({index for pair in pairs for index in pair} | set(alone))
+    # The model's maps read at the peak, as the rectangle metric reads them (the simulator's
+    # aim table, summary.md, is where the policy's own reading is checked).
+    at_peak = replace(policy.fallback, centre="peak")
     hit: dict[int, int] = {}  # sample -> the label under its top-1 centre
     in_view: dict[int, int] = {}  # sample -> listed objects in its view
     for start in tqdm(
@@ -150,7 +154,7 @@ def check_split(
         text = policy.text_encoder.encode([item["instruction"] for item in items])
         with torch.no_grad():
             maps = policy.model(images, text.to(policy.device))
-        grasps = decode_output(policy.model, maps, 1, policy.fallback)
+        grasps = decode_output(policy.model, maps, 1, at_peak)
         for index, item, best in zip(chunk, items, grasps, strict=True):
             labels = item["instance_labels"].numpy()
             hit[index] = label_at(labels, best[0].x, best[0].y)

@@ -110,7 +110,26 @@ def test_a_checkpoint_run_decoded_at_the_peak_is_not_resumed_with_the_region_cen
     same_file = {k: v for k, v in now[str(checkpoint)].items() if k != "decode_centre"}
     # A header from before the decode was recorded: its episodes were read at the peak.
     out = _folder(tmp_path / "old", {str(checkpoint): same_file}, [str(checkpoint)])
-    with pytest.raises(ConfigError, match=r"decode centre 'peak', but .* now use 'region'"):
+    with pytest.raises(ConfigError, match=r"decode centre 'peak', but it now uses 'region'"):
         check_unchanged(out, now)
     # Recorded with the current decode: resumes.
     check_unchanged(_folder(tmp_path / "new", now, [str(checkpoint)]), now)
+
+
+def test_an_at_centre_suffix_picks_the_reading_and_is_its_own_label(tmp_path: Path):
+    from benchmarks.running.policy_loading import load_policy, split_decode
+    from lgrasp_env.exceptions import UnknownNameError
+
+    assert split_decode("graspmamba@peak") == ("graspmamba", "peak")
+    assert split_decode("runs/x/best.pt@region") == ("runs/x/best.pt", "region")
+    for whole in ("graspmamba", "tcp://me@host:5555", "pkg.mod:Cls@x", "dir@2/my.py:P"):
+        assert split_decode(whole) == (whole, None)
+    assert spec_file("graspmamba@peak") == policies.checkpoint_path("graspmamba")
+    files = policy_files(["graspmamba@peak", "graspmamba"])
+    assert files["graspmamba@peak"]["decode_centre"] == "peak"
+    assert files["graspmamba"]["decode_centre"] == "region"
+    assert files["graspmamba@peak"]["sha256"] == files["graspmamba"]["sha256"]
+    assert load_policy("ggcnn@peak").decode.centre == "peak"
+    assert load_policy("ggcnn").decode.centre == "region"
+    with pytest.raises(UnknownNameError, match=r"decode centre.*'middle'.*peak.*region"):
+        load_policy("ggcnn@middle")

@@ -18,7 +18,7 @@ from collections.abc import Iterable
 from pathlib import Path
 from typing import Any
 
-from benchmarks.running.policy_loading import spec_file
+from benchmarks.running.policy_loading import spec_file, split_decode
 from lgrasp_env.cli_errors import ConfigError
 from policies.checkpoint_file import file_sha256
 
@@ -31,7 +31,7 @@ DECODE_BEFORE = "peak"
 
 def policy_files(labels: Iterable[str]) -> dict[str, dict[str, str]]:
     """``{label: {"file": path, "sha256": hex}}`` for every label backed by one file, plus
-    ``decode_centre`` for a checkpoint (``learned_policy.DEFAULT_CENTRE``)."""
+    ``decode_centre`` for a checkpoint (its ``@centre``, else ``learned_policy.DEFAULT_CENTRE``)."""
     from policies.learned_policy import DEFAULT_CENTRE
 
     files = {}
@@ -40,7 +40,7 @@ def policy_files(labels: Iterable[str]) -> dict[str, dict[str, str]]:
         if path is not None and path.is_file():
             files[label] = {"file": str(path), "sha256": file_sha256(path)}
             if path.suffix == ".pt":
-                files[label][DECODE_KEY] = DEFAULT_CENTRE
+                files[label][DECODE_KEY] = split_decode(label)[1] or DEFAULT_CENTRE
     return files
 
 
@@ -88,9 +88,10 @@ def check_unchanged(out: Path, current: dict[str, dict[str, str]]) -> None:
         if decodes is not None and decoded != decodes:
             raise ConfigError(
                 f"--out {out}: its episodes of policy {label!r} read each grasp with decode "
-                f"centre {decoded!r}, but learned policies now use {decodes!r} (since "
-                "2026-12-22): the same checkpoint, another policy. Give --out a new folder, "
-                "or move the old one aside."
+                f"centre {decoded!r}, but it now uses {decodes!r} (learned policies read at "
+                "the region centre since 2026-12-22; NAME@peak is the old reading): the same "
+                "checkpoint, another policy. Give --out a new folder, or move the old one "
+                "aside."
             )
         if before.get("sha256") == now["sha256"]:
             continue

@@ -5,7 +5,10 @@ name that an installed package registers in the entry-point group ``lgrasp_env.p
 a checkpoint file (``runs/train-x/best.pt``: ``policies.load_checkpoint``), a file and class
 (``path/to/file.py:MyPolicy``), a module and class (``pkg.module:MyPolicy``),
 or the address of a policy server (``tcp://127.0.0.1:5555``, see ``policy_server``).
-The spec string itself is the policy's label in every result file.
+A registered learned name or a checkpoint may end in ``@peak`` or ``@region``: where its
+grasps are read (``LearnedGraspPolicy``'s ``centre``; ``graspmamba@peak`` is the reading of the
+runs before 2026-12-22). The spec string itself is the policy's label in every result file,
+so the two readings never share one.
 """
 
 from __future__ import annotations
@@ -22,6 +25,20 @@ from lgrasp_env.exceptions import UnknownNameError
 
 ENTRY_POINT_GROUP = "lgrasp_env.policies"
 SPEC_FORMS = "path/to/checkpoint.pt, path/to/file.py:Class, package.module:Class, tcp://HOST:PORT"
+DECODE_SEPARATOR = "@"  # graspmamba@peak, runs/x/best.pt@region
+
+
+def split_decode(spec: str) -> tuple[str, str | None]:
+    """(spec without its ``@centre`` suffix, the centre or None). Only a registered name or a
+    ``.pt`` path carries one; anything else comes back whole."""
+    import policies
+
+    base, sep, centre = spec.rpartition(DECODE_SEPARATOR)
+    if not sep or spec.startswith("tcp://"):
+        return spec, None
+    if base in policies.available_policies() or (base.endswith(".pt") and "://" not in base):
+        return base, centre
+    return spec, None
 
 
 def entry_point_names() -> tuple[str, ...]:
@@ -41,6 +58,13 @@ def load_policy(spec: str, **kwargs: Any) -> Any:
     """Build the policy ``spec`` names; ``kwargs`` go to its constructor or factory."""
     import policies
 
+    spec, centre = split_decode(spec)
+    if centre is not None:
+        from policies.models.grasp_decoding import CENTRES
+
+        if centre not in CENTRES:
+            raise UnknownNameError("decode centre (the part after '@')", centre, CENTRES)
+        kwargs = {**kwargs, "centre": centre}
     if spec.startswith("tcp://"):
         from benchmarks.policy_server import RemotePolicy
 
@@ -68,6 +92,7 @@ def spec_file(spec: str) -> Path | None:
     registered policies without a checkpoint such as ``oracle``)."""
     import policies
 
+    spec, _ = split_decode(spec)
     if spec.startswith("tcp://"):
         return None
     if spec in policies.available_policies():

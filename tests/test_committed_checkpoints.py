@@ -27,6 +27,16 @@ LEARNED = (
 DEFAULT_RECIPE = {"use_depth": True, "scene_batches": True, "epochs": 4, "max_batches": 2200}
 
 
+def _random_obs(seed: int, instruction: str) -> dict:
+    """A noise image at a flat 0.7 m depth: enough for a policy to act on."""
+    rng = np.random.default_rng(seed)
+    return {
+        "rgb": rng.integers(0, 255, (224, 224, 3), dtype=np.uint8),
+        "depth": np.full((224, 224), 0.7, np.float32),
+        "instruction": instruction,
+    }
+
+
 @pytest.fixture(scope="module")
 def encoder():
     from policies.text_encoders import build_text_encoder
@@ -71,12 +81,7 @@ def test_checkpoint_loads_matches_its_card_and_acts(name, encoder):
 
     policy = policies.load(name, text_encoder=encoder)
     assert policy.name == model
-    rng = np.random.default_rng(0)
-    obs = {
-        "rgb": rng.integers(0, 255, (224, 224, 3), dtype=np.uint8),
-        "depth": np.full((224, 224), 0.7, np.float32),
-        "instruction": "pick up the red block",
-    }
+    obs = _random_obs(0, "pick up the red block")
     action = policy.act(obs)
     assert action.shape == (5,) and np.isfinite(action).all()
     assert 0 <= action[0] < 224 and 0 <= action[1] < 224 and action[3] > 0
@@ -112,12 +117,7 @@ def test_actions_do_not_depend_on_the_process_thread_count(encoder):
     # with the machine's count: the same episode must get the very same action in both.
     import torch
 
-    rng = np.random.default_rng(1)
-    obs = {
-        "rgb": rng.integers(0, 255, (224, 224, 3), dtype=np.uint8),
-        "depth": np.full((224, 224), 0.7, np.float32),
-        "instruction": "pick up the small red block",
-    }
+    obs = _random_obs(1, "pick up the small red block")
     previous = torch.get_num_threads()
     actions = []
     try:
@@ -132,12 +132,7 @@ def test_actions_do_not_depend_on_the_process_thread_count(encoder):
 
 
 def test_policies_act_at_the_region_centre_and_the_peak_on_request(encoder):
-    rng = np.random.default_rng(2)
-    obs = {
-        "rgb": rng.integers(0, 255, (224, 224, 3), dtype=np.uint8),
-        "depth": np.full((224, 224), 0.7, np.float32),
-        "instruction": "pick up the red block",
-    }
+    obs = _random_obs(2, "pick up the red block")
     region = policies.load("graspmamba", text_encoder=encoder)
     peak = policies.load("graspmamba", text_encoder=encoder, centre="peak")
     assert (region.decode.centre, region.fallback.centre) == ("region", "region")

@@ -20,9 +20,7 @@ from typing import Any
 import numpy as np
 
 from lgrasp_env.grasp import Grasp
-from policies.learned_policy import (
-    LearnedGraspPolicy,
-)
+from policies.learned_policy import DEFAULT_CENTRE, LearnedGraspPolicy
 
 
 def observation_seed(obs: dict[str, Any]) -> int:
@@ -51,9 +49,16 @@ class LGDPolicy(LearnedGraspPolicy):
         sha256: str | None = None,
         sample_steps: int | None = None,
         num_samples: int | None = None,
+        centre: str = DEFAULT_CENTRE,
     ) -> LGDPolicy:
         """As ``LearnedGraspPolicy.from_checkpoint``; ``sample_steps`` / ``num_samples``
-        override the model's sampling defaults."""
+        override the model's sampling defaults. ``centre`` is accepted for the common
+        interface only: sampled grasps have no quality map whose peak or region to read."""
+        if centre != DEFAULT_CENTRE:
+            raise ValueError(
+                f"centre={centre!r}: {Path(path).name} samples its grasps (lgd/llgd), so there "
+                "is no quality map to read at a peak; leave centre at its default"
+            )
         policy = super().from_checkpoint(path, device, text_encoder, threads, sha256)
         if not getattr(policy.model, "generative", False):
             raise ValueError(f"{path} holds a {policy.name!r}, not a generative (lgd/llgd) model")

@@ -133,3 +133,10 @@ def test_an_at_centre_suffix_picks_the_reading_and_is_its_own_label(tmp_path: Pa
     assert load_policy("ggcnn").decode.centre == "region"
     with pytest.raises(UnknownNameError, match=r"decode centre.*'middle'.*peak.*region"):
         load_policy("ggcnn@middle")
+
+
+def test_a_sampling_policy_refuses_a_peak_reading():
+    from benchmarks.running.policy_loading import load_policy
+
+    with pytest.raises(ValueError, match=r"samples its grasps .* no quality map"):
+        load_policy("lgd@peak")

@@ -175,3 +175,12 @@ def test_region_centre_stays_inside_a_non_convex_region():
 def test_bad_decode_settings_name_the_field(kwargs, match):
     with pytest.raises(ValueError, match=match):
         DecodeConfig(**kwargs)
+
+
+def test_the_best_pixel_fallback_is_read_at_the_pixel_even_with_region_centres():
+    q = np.full((64, 64), 0.05)
+    q[40, 50] += 0.01  # below the threshold: no peak, only the fallback
+    ones = np.ones_like(q)
+    cfg = DecodeConfig(centre="region", fallback_to_argmax=True, min_distance=5)
+    (best,) = decode_grasps(q, ones, 0 * ones, ones / 10, 1, cfg)
+    assert (best.x, best.y) == (50.5, 40.5)  # not the flat map's centre

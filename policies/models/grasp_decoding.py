@@ -49,7 +49,8 @@ class DecodeConfig:
     """Where each grasp is read: ``"peak"``, the quality maximum (GR-ConvNet's); ``"region"``,
     the pixel nearest the centroid of the peak's connected region of q >= ``region_fraction``
     x the peak (the middle of the good grasps, not their best-scored edge: on a bottle lying
-    down, its middle rather than one end)."""
+    down, its middle rather than one end). The best-pixel fallback is always read at the
+    pixel."""
     region_fraction: float = 0.8
     """With ``centre="region"``: the share of the peak's quality that bounds its region."""
 
@@ -167,11 +168,16 @@ def decode_grasps(
     peaks = find_peaks(
         q, config.min_distance, config.threshold_abs, num_grasps, config.exclude_border
     )
+    # A region is the set of good grasps around a peak that passed the threshold; the
+    # best-pixel fallback has none (on a flat map it would be the whole image), so it is
+    # read where it is.
+    centred = config.centre == "region"
     if len(peaks) == 0 and config.fallback_to_argmax:
         peaks = np.array([np.unravel_index(int(np.argmax(q)), q.shape)])
+        centred = False
     grasps = []
     for row, col in peaks:
-        if config.centre == "region":
+        if centred:
             row, col = region_centre(q, int(row), int(col), config.region_fraction)
         w = max(float(width_px[row, col]), 1.0)  # a rectangle needs a positive opening
         grasps.append(

@@ -80,8 +80,8 @@ class LearnedGraspPolicy:
     ) -> LearnedGraspPolicy:
         """Load a checkpoint written by ``policies.train``; ``text_encoder`` overrides the
         encoder named in it (e.g. to share one instance between policies); ``threads`` and
-        ``centre`` as in the constructor; ``sha256``: the file must have this hash (a committed checkpoint's
-        card). Loaded with ``weights_only=True``; a broken file raises ``AssetError`` naming
+        ``centre`` as in the constructor; ``sha256``: the file must have this hash (a
+        committed checkpoint's card). Loaded with ``weights_only=True``; a broken file raises ``AssetError`` naming
         it."""
         from policies.checkpoint_file import read_checkpoint
         from policies.models import build_model

@@ -184,3 +184,18 @@ def test_the_best_pixel_fallback_is_read_at_the_pixel_even_with_region_centres()
     cfg = DecodeConfig(centre="region", fallback_to_argmax=True, min_distance=5)
     (best,) = decode_grasps(q, ones, 0 * ones, ones / 10, 1, cfg)
     assert (best.x, best.y) == (50.5, 40.5)  # not the flat map's centre
+
+
+def test_two_peaks_of_one_region_give_one_grasp():
+    # Two bumps on one plateau: two peaks at the peak reading, one region at the region one.
+    q = np.zeros((96, 96))
+    q[40:56, 10:86] = 0.85
+    q[48, 20] = q[48, 75] = 1.0
+    ones = np.ones_like(q)
+    cfg = DecodeConfig(q_sigma=0.5, angle_sigma=0.5, width_sigma=0.5, min_distance=5)
+    peaks = decode_grasps(q, ones, 0 * ones, ones / 10, 2, cfg)
+    assert sorted(round(g.x) for g in peaks) == [20, 76]  # the two bumps
+    region = decode_grasps(
+        q, ones, 0 * ones, ones / 10, 2, DecodeConfig(**{**vars(cfg), "centre": "region"})
+    )
+    assert len(region) == 1 and abs(region[0].x - 48.0) <= 1.0

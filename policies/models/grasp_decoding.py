@@ -3,9 +3,10 @@
 Smooth q (σ=2) and the angle map (σ=2) and the width map scaled by ``width_scale`` (σ=1),
 take the strongest local maxima of q at least ``min_distance`` apart and above
 ``threshold_abs`` (skimage's ``peak_local_max`` rules, border excluded), and read angle
-and width at each (or, with ``centre="region"``, at the middle of each peak's region). GR-ConvNet multiplies the width by 150 although its targets are divided
-by 112 (S/2 at 224), so rectangles come out 1.34× long; 150 is the faithful default and
-``width_scale=112`` matches the targets.
+and width at each (or, with ``centre="region"``, at the middle of each peak's region).
+GR-ConvNet multiplies the width by 150 although its targets are divided by 112 (S/2 at 224),
+so rectangles come out 1.34× long; 150 is the faithful default and ``width_scale=112``
+matches the targets.
 """
 
 from __future__ import annotations
@@ -176,9 +177,13 @@ def decode_grasps(
         peaks = np.array([np.unravel_index(int(np.argmax(q)), q.shape)])
         centred = False
     grasps = []
+    read: set[tuple[int, int]] = set()
     for row, col in peaks:
         if centred:
             row, col = region_centre(q, int(row), int(col), config.region_fraction)
+            if (row, col) in read:  # a second peak of a region already read: one grasp
+                continue
+            read.add((row, col))
         w = max(float(width_px[row, col]), 1.0)  # a rectangle needs a positive opening
         grasps.append(
             Grasp(
